@@ -1,0 +1,1 @@
+"""Algorithms: multiplier rules (rcpo, fixed, unconstrained) and learners (a2c)."""

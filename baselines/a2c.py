@@ -1,0 +1,215 @@
+"""A2C with a penalty multiplier: RCPO's actor-critic learner (Tessler et al. 2019, Algorithm 1 on A2C, Section 5.1).
+
+The actor and critic share a torso and are trained on the penalised reward ``r̂ = r − λ·c`` (the guiding penalty)
+on the fast timescale; λ is updated on the slow timescale from the Monte-Carlo estimate of the original constraint
+over the episodes finished in each update period. With n-step returns on ``N`` parallel envs:
+
+    G_t   = Σ_{k=t}^{t+n−1} γ^{k−t} r̂_k + γ^{n} V(s_{t+n})      (cut at termination; bootstrapped at truncation)
+    A_t   = G_t − V(s_t)
+    loss  = −E[log π(a_t|s_t) A_t] + c_v E[(G_t − V(s_t))²] − c_e E[H(π(·|s_t))]
+    c_e   = c_e⁰ + (c_e¹ − c_e⁰) · min(1, u / (f·U))             (annealed entropy bonus, update u = 0, …, U − 1)
+    λ     ← clip(λ + η_λ (Ĵ_C − α), 0, λ_max)                   every ``period`` updates (`RCPOMultiplier`)
+
+With a frozen multiplier (``fixed``, ``unconstrained``) this is exactly the same loop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+
+import numpy as np
+import torch
+from torch import nn
+
+from baselines.constraints import episode_constraint
+from baselines.multipliers import Multiplier
+
+
+@dataclasses.dataclass
+class A2CConfig:
+    """A2C hyperparameters (defaults tuned once on the Mars rover; see ``tasks/hyperparams.toml``).
+
+    Attributes:
+        num_envs: parallel envs of the batched task.
+        n_steps: rollout length per update (the n of the n-step return).
+        gamma: the critic's discount (the paper's γ = 0.99; the reported criterion may differ).
+        lr: Adam step size of actor and critic.
+        lr_decay: decay the policy step size linearly to 0 over the budget (a Robbins-Monro schedule).
+        ent_coef: entropy bonus c_e (its initial value c_e⁰ when annealed).
+        ent_coef_final: anneal the entropy bonus linearly to this value c_e¹ over the first ``ent_anneal`` fraction f
+            of the budget, then hold it (explore widely while λ is still far from λ*, end near-deterministic);
+            None keeps ``ent_coef`` constant.
+        ent_anneal: the fraction f of the budget over which the entropy bonus is annealed.
+        vf_coef: value-loss weight c_v.
+        max_grad_norm: gradient-norm clip.
+        hidden: width of the shared torso.
+        period: learner updates per multiplier update and per metrics row.
+        normalize_advantage: standardise the advantages of each batch, so the policy's step size does not change
+            with the scale of the penalised reward (which λ changes by orders of magnitude).
+    """
+
+    num_envs: int = 32
+    n_steps: int = 8
+    gamma: float = 0.99
+    lr: float = 3e-3
+    lr_decay: bool = True
+    ent_coef: float = 0.01
+    ent_coef_final: float | None = None
+    ent_anneal: float = 1.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    hidden: int = 64
+    period: int = 20
+    normalize_advantage: bool = True
+
+
+class ActorCritic(nn.Module):
+    """Shared torso with a policy head (logits) and a value head."""
+
+    def __init__(self, n_obs: int, n_actions: int, hidden: int):
+        """Create the network for one-hot observations of ``n_obs`` cells."""
+        super().__init__()
+        self.n_obs = n_obs
+        self.torso = nn.Sequential(nn.Linear(n_obs, hidden), nn.Tanh())
+        self.policy = nn.Linear(hidden, n_actions)
+        self.value = nn.Linear(hidden, 1)
+        nn.init.zeros_(self.policy.weight)  # start from the uniform policy
+        nn.init.zeros_(self.policy.bias)
+
+    def forward(self, obs: torch.Tensor):
+        """Logits and values for a batch of integer observations."""
+        h = self.torso(nn.functional.one_hot(obs, self.n_obs).float())
+        return self.policy(h), self.value(h).squeeze(-1)
+
+    @torch.no_grad()
+    def action_probabilities(self) -> np.ndarray:
+        """``π[s, a]`` for every cell, for exact evaluation of tabular tasks."""
+        logits, _ = self(torch.arange(self.n_obs))
+        return torch.softmax(logits.double(), -1).numpy()
+
+
+class NonFiniteError(RuntimeError):
+    """A NaN or infinity appeared in the env's reward or cost or in the learner's loss."""
+
+
+def train_a2c(
+    env, multiplier: Multiplier, cfg: A2CConfig, *, steps: int, seed: int, constraint: str, log: Callable[[dict], None]
+) -> ActorCritic:
+    """Train on a batched task (`tasks.make_vec`) for ``steps`` env steps; return the trained network.
+
+    ``log`` receives one dict per update period with the DESIGN.md metrics columns (raw reward and raw cost).
+    """
+    torch.manual_seed(seed)
+    net = ActorCritic(env.n_states, env.n_actions, cfg.hidden)
+    optimizer = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    n_updates = max(1, steps // (cfg.num_envs * cfg.n_steps))
+    n_envs, n_steps = cfg.num_envs, cfg.n_steps
+    start = time.perf_counter()
+
+    obs = torch.as_tensor(env.reset())
+    ep_return = np.zeros(n_envs)
+    ep_cost = np.zeros(n_envs)
+    ep_disc_cost = np.zeros(n_envs)
+    ep_length = np.zeros(n_envs, dtype=np.int64)
+    finished = {"return": [], "cost": [], "disc_cost": [], "length": []}
+    losses = {"policy_loss": [], "value_loss": [], "entropy": []}
+
+    for update in range(1, n_updates + 1):
+        if cfg.lr_decay:
+            optimizer.param_groups[0]["lr"] = cfg.lr * (1.0 - (update - 1) / n_updates)
+        ent_coef = cfg.ent_coef
+        if cfg.ent_coef_final is not None:
+            ent_coef += (cfg.ent_coef_final - cfg.ent_coef) * min(1.0, (update - 1) / (cfg.ent_anneal * n_updates))
+        penalty = multiplier.value
+
+        # ROLLOUT: n steps of every env, storing the penalised reward r − λ·c.
+        obs_buf = torch.empty((n_steps, n_envs), dtype=torch.long)
+        act_buf = torch.empty((n_steps, n_envs), dtype=torch.long)
+        rew_buf = np.empty((n_steps, n_envs))
+        done_buf = np.empty((n_steps, n_envs))
+        for t in range(n_steps):
+            with torch.no_grad():
+                logits, _ = net(obs)
+                actions = torch.distributions.Categorical(logits=logits).sample()
+            next_obs, reward, cost, terminated, truncated, final_obs = env.step(actions.numpy())
+            if not (np.isfinite(reward).all() and np.isfinite(cost).all()):
+                raise NonFiniteError(f"task returned a non-finite reward or cost at update {update}")
+            penalised = reward - penalty * cost
+            if truncated.any():  # a time limit is not a real end: bootstrap from the state it stopped in
+                with torch.no_grad():
+                    _, v_final = net(torch.as_tensor(final_obs[truncated]))
+                penalised[truncated] += cfg.gamma * v_final.numpy()
+            obs_buf[t], act_buf[t] = obs, actions
+            rew_buf[t], done_buf[t] = penalised, terminated | truncated
+
+            ep_disc_cost += cfg.gamma**ep_length * cost
+            ep_return += reward
+            ep_cost += cost
+            ep_length += 1
+            done = terminated | truncated
+            if done.any():
+                finished["return"].extend(ep_return[done])
+                finished["cost"].extend(ep_cost[done])
+                finished["disc_cost"].extend(ep_disc_cost[done])
+                finished["length"].extend(ep_length[done])
+                ep_return[done] = ep_cost[done] = ep_disc_cost[done] = 0.0
+                ep_length[done] = 0
+            obs = torch.as_tensor(next_obs)
+
+        # RETURNS: n-step targets G_t, cut where an episode ended.
+        with torch.no_grad():
+            _, last_value = net(obs)
+        returns = np.empty((n_steps, n_envs))
+        running = last_value.numpy().astype(np.float64)
+        for t in range(n_steps - 1, -1, -1):
+            running = rew_buf[t] + cfg.gamma * (1.0 - done_buf[t]) * running
+            returns[t] = running
+
+        # ACTOR-CRITIC UPDATE on the penalised returns (fast timescale).
+        logits, values = net(obs_buf.reshape(-1))
+        dist = torch.distributions.Categorical(logits=logits)
+        target = torch.as_tensor(returns.reshape(-1), dtype=torch.float32)
+        advantage = (target - values).detach()
+        if cfg.normalize_advantage:
+            advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
+        policy_loss = -(dist.log_prob(act_buf.reshape(-1)) * advantage).mean()
+        value_loss = (target - values).pow(2).mean()
+        entropy = dist.entropy().mean()
+        loss = policy_loss + cfg.vf_coef * value_loss - ent_coef * entropy
+        if not torch.isfinite(loss):
+            raise NonFiniteError(f"non-finite loss {loss.item()} at update {update}")
+        optimizer.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)
+        optimizer.step()
+        losses["policy_loss"].append(policy_loss.item())
+        losses["value_loss"].append(value_loss.item())
+        losses["entropy"].append(entropy.item())
+
+        # MULTIPLIER UPDATE (slow timescale) from the episodes finished in this period.
+        if update % cfg.period == 0 or update == n_updates:
+            n_eps = len(finished["return"])
+            estimate = float("nan")
+            if n_eps:
+                estimate = float(
+                    episode_constraint(constraint, finished["cost"], finished["disc_cost"], finished["length"]).mean()
+                )
+                multiplier.update(estimate)
+            log(
+                {
+                    "env_steps": update * n_envs * n_steps,
+                    "wall_s": round(time.perf_counter() - start, 3),
+                    "ep_return": float(np.mean(finished["return"])) if n_eps else float("nan"),
+                    "ep_cost": float(np.mean(finished["cost"])) if n_eps else float("nan"),
+                    "ep_length": float(np.mean(finished["length"])) if n_eps else float("nan"),
+                    "multiplier": multiplier.value,
+                    "constraint_estimate": estimate,
+                    "episodes": n_eps,
+                    **{k: float(np.mean(v)) for k, v in losses.items()},
+                }
+            )
+            for v in (*finished.values(), *losses.values()):
+                v.clear()
+    return net

@@ -1,0 +1,115 @@
+"""Multiplier rules: how the penalty λ of ``r̂ = r − λ·c`` is chosen (RCPO, Tessler et al. 2019, Section 4).
+
+Every rule has one interface: ``value`` (the current λ ≥ 0) and ``update(measured_constraint)``, called once per
+update period with the Monte-Carlo estimate Ĵ_C of the *original* constraint. Learners only ever see ``value``;
+``fixed`` and ``unconstrained`` are the same code path as ``rcpo`` with the multiplier frozen, so a comparison
+between them changes exactly one thing.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+
+class Multiplier(Protocol):
+    """The interface of a multiplier rule."""
+
+    @property
+    def value(self) -> float:
+        """The current penalty λ ≥ 0."""
+        ...
+
+    def update(self, measured_constraint: float) -> float:
+        """Take one step from the Monte-Carlo estimate Ĵ_C of the constraint; return the new λ."""
+        ...
+
+
+def _check_finite(name: str, value: float) -> float:
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value}")
+    return value
+
+
+class RCPOMultiplier:
+    """RCPO's multiplier: projected gradient ascent on the Lagrangian (Tessler et al. 2019, Eq. 7 and Algorithm 1).
+
+        λ ← Γ_λ[λ + η_λ · (Ĵ_C − α)],   Γ_λ(x) = clip(x, 0, λ_max)
+
+    ``learning_rate`` η_λ must be on the slow timescale (small next to the policy's step size), so that the policy
+    tracks the best response to the current λ (the paper's two-timescale condition, Assumption 2).
+    """
+
+    def __init__(self, limit: float, learning_rate: float, initial: float = 0.0, max_value: float = 1000.0):
+        """Create the rule.
+
+        Raises:
+            ValueError: for a negative limit, learning rate or bound, or an initial value outside [0, max_value].
+        """
+        for name, v in (("limit", limit), ("multiplier_lr", learning_rate), ("multiplier_max", max_value)):
+            if _check_finite(name, v) < 0:
+                raise ValueError(f"{name} must be >= 0, got {v}")
+        if not 0.0 <= initial <= max_value:
+            raise ValueError(f"multiplier_init {initial} must be in [0, multiplier_max={max_value}]")
+        self.limit, self.learning_rate, self.max_value = float(limit), float(learning_rate), float(max_value)
+        self._value = float(initial)
+
+    @property
+    def value(self) -> float:
+        """The current λ."""
+        return self._value
+
+    def update(self, measured_constraint: float) -> float:
+        """One projected ascent step from the measured constraint Ĵ_C."""
+        measured = _check_finite("measured constraint", measured_constraint)
+        self._value = min(max(self._value + self.learning_rate * (measured - self.limit), 0.0), self.max_value)
+        return self._value
+
+
+class FixedMultiplier:
+    """A frozen penalty λ (reward shaping with a hand-picked coefficient); ``update`` leaves it unchanged."""
+
+    def __init__(self, penalty: float):
+        """Create the rule.
+
+        Raises:
+            ValueError: for a negative or non-finite penalty.
+        """
+        if _check_finite("penalty", penalty) < 0:
+            raise ValueError(f"penalty must be >= 0, got {penalty}")
+        self._value = float(penalty)
+
+    @property
+    def value(self) -> float:
+        """The frozen λ."""
+        return self._value
+
+    def update(self, measured_constraint: float) -> float:
+        """Validate the measurement (a NaN is still an error) and keep λ."""
+        _check_finite("measured constraint", measured_constraint)
+        return self._value
+
+
+ALGORITHMS = {
+    "rcpo": "learned λ: projected gradient ascent on the constraint violation (RCPO)",
+    "fixed": "fixed λ = --set penalty=x (reward shaping)",
+    "unconstrained": "λ = 0",
+}
+
+
+def make_multiplier(
+    algo: str, *, limit: float, penalty: float, learning_rate: float, initial: float, max_value: float
+) -> Multiplier:
+    """Build the multiplier rule named ``algo`` (a key of `ALGORITHMS`).
+
+    Raises:
+        ValueError: for an unknown rule, naming the known ones.
+    """
+    if algo == "rcpo":
+        return RCPOMultiplier(limit, learning_rate, initial, max_value)
+    if algo == "fixed":
+        return FixedMultiplier(penalty)
+    if algo == "unconstrained":
+        return FixedMultiplier(0.0)
+    raise ValueError(f"unknown algorithm {algo!r} (known: {', '.join(ALGORITHMS)})")

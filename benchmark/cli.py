@@ -1,0 +1,155 @@
+"""``rcpo-bench``: list tasks, run one training run, solve a tabular task exactly.
+
+Errors are one line on stderr; exit code 2 for bad input, 1 for a failed run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+BAD_INPUT, RUN_FAILED = 2, 1
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        self.exit(BAD_INPUT, f"rcpo-bench: error: {message}\n")
+
+
+def _fail(message: str, code: int = BAD_INPUT) -> int:
+    print(f"rcpo-bench: error: {message}", file=sys.stderr)
+    return code
+
+
+def cmd_list(args) -> int:
+    """Print the registered tasks and the algorithms."""
+    import tasks
+    from baselines.multipliers import ALGORITHMS
+
+    rows = [(s.id, s.domain, s.constraint, f"{s.limit:g}", s.learner, s.description) for s in tasks.list_tasks()]
+    widths = [max(len(r[i]) for r in [("id", "domain", "constraint", "limit", "learner", ""), *rows]) for i in range(5)]
+    header = ("id", "domain", "constraint", "limit", "learner")
+    print("Tasks:")
+    print("  " + "  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
+    for r in rows:
+        print("  " + "  ".join(v.ljust(w) for v, w in zip(r[:5], widths, strict=True)) + "  " + r[5])
+    print("Algorithms:")
+    for name, text in ALGORITHMS.items():
+        print(f"  {name:<14}{text}")
+    return 0
+
+
+def cmd_run(args) -> int:
+    """One run; prints where it wrote and, for tabular tasks, the exact value next to the optimum."""
+    from benchmark.config import ConfigError, parse_sets, resolve
+
+    try:
+        overrides = parse_sets(args.set or [])
+        if args.seed is not None:
+            overrides["seed"] = args.seed
+        if args.steps is not None:
+            overrides["steps"] = args.steps
+        cfg = resolve(args.task, args.algo, overrides)
+    except ConfigError as e:
+        return _fail(str(e))
+    import torch
+
+    from benchmark.runner import RunFailed, run
+    from benchmark.store import run_dir
+
+    torch.set_num_threads(1)
+    print(
+        f"run {cfg.task} {cfg.label} seed {cfg.seed}: {cfg.steps} steps, limit {cfg.limit:g} -> "
+        f"{run_dir(args.out, cfg)}",
+        file=sys.stderr,
+    )
+    try:
+        manifest = run(cfg, args.out)
+    except RunFailed as e:
+        return _fail(str(e), RUN_FAILED)
+    s = manifest["summary"]
+    print(f"done in {manifest['wall_s']:.1f}s: {run_dir(args.out, cfg)}")
+    if "eval_return" in s:
+        print(
+            f"  Monte-Carlo ({s['eval_episodes']} episodes): return {s['eval_return']:.4f}, "
+            f"constraint {s['eval_constraint']:.4f}"
+        )
+    if "exact_reward" in s:
+        print(
+            f"  exact: J_R {s['exact_reward']:.4f}, J_C {s['exact_cost']:.4f} "
+            f"({'feasible' if s['feasible'] else 'INFEASIBLE'}: J_C {'<=' if s['feasible'] else '>'} "
+            f"{cfg.limit:g})"
+        )
+        print(
+            f"  optimum: J_R* {s['optimal_reward']:.4f}, J_C* {s['optimal_cost']:.4f}, "
+            f"λ* {s['optimal_multiplier']:.4f}; uniform policy J_R {s['uniform_reward']:.4f}"
+        )
+        print(f"  gap to optimum {100 * s['gap']:.1f}% of (J_R* - J_R(uniform)); final λ {s['final_multiplier']:.4f}")
+        print(f"  criterion: {s['criterion']}")
+    return 0
+
+
+def cmd_oracle(args) -> int:
+    """Solve a tabular task exactly and print the optimum, λ*, the unconstrained optimum and the uniform policy."""
+    import tasks
+    from benchmark import oracle
+
+    if args.limit is not None and args.limit < 0:
+        return _fail(f"--limit {args.limit:g} must be >= 0")
+    try:
+        spec = tasks.get_spec(args.task)
+        model = tasks.tabular_model(args.task)
+    except tasks.TaskError as e:
+        return _fail(str(e))
+    limit = spec.limit if args.limit is None else args.limit
+    try:
+        best = oracle.solve_cmdp(model, limit)
+    except oracle.InfeasibleError as e:
+        return _fail(f"{args.task}: {e}")
+    free = oracle.solve_cmdp(model, None)
+    stationary = oracle.solve_cmdp(model, limit, time_augmented=False)
+    stat_value = oracle.evaluate_policy(model, stationary.policy)
+    uniform = oracle.evaluate_policy(model, model.uniform_policy())
+    print(f"{args.task}: {spec.constraint} constraint J_C <= {limit:g}")
+    print(f"criterion: {best.criterion}")
+    print(f"constrained optimum:    J_R* = {best.reward:.6f}  J_C = {best.cost:.6f}  λ* = {best.multiplier:.6f}")
+    print(f"unconstrained optimum:  J_R  = {free.reward:.6f}  J_C = {free.cost:.6f}")
+    print(f"uniform random policy:  J_R  = {uniform.reward:.6f}  J_C = {uniform.cost:.6f}")
+    if model.horizon is not None:
+        print(
+            f"best stationary policy (LP without the time limit), evaluated with it: J_R = {stat_value.reward:.6f} "
+            f"J_C = {stat_value.cost:.6f}, P(truncated) = {stat_value.truncation_prob:.2e}"
+        )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``rcpo-bench``."""
+    p = _Parser(prog="rcpo-bench", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub.add_parser("list", help="tasks and algorithms").set_defaults(fn=cmd_list)
+    r = sub.add_parser("run", help="train one run and write its run directory")
+    r.add_argument("task")
+    r.add_argument("algo")
+    r.add_argument("--seed", type=int)
+    r.add_argument("--steps", type=int)
+    r.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a run or learner setting")
+    r.add_argument("--out", type=Path, default=Path(os.environ.get("RCPO_OUT", "runs")))
+    r.set_defaults(fn=cmd_run)
+    o = sub.add_parser("oracle", help="exact CMDP solution of a tabular task")
+    o.add_argument("task")
+    o.add_argument("--limit", type=float)
+    o.set_defaults(fn=cmd_oracle)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    return args.fn(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,215 @@
+"""Run configuration: typed, validated, merged in the order defaults < task < suite < CLI, and hashed.
+
+A run is named by its *semantic* config (task, algorithm, hyperparameters, budget, seed) with types normalised;
+output paths and worker counts never enter the hash, so the same run always lands in the same directory.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import tomllib
+import types
+import typing
+from collections.abc import Mapping
+from typing import Any
+
+import tasks
+from baselines.a2c import A2CConfig
+from baselines.multipliers import ALGORITHMS
+
+LEARNERS: dict[str, type] = {"a2c": A2CConfig}
+
+
+class ConfigError(ValueError):
+    """Bad configuration: the message names the key, the bad value and what is allowed."""
+
+
+@dataclasses.dataclass
+class RunConfig:
+    """Settings of one run (the learner's own hyperparameters live in ``learner_params``).
+
+    Attributes:
+        task: registered task id.
+        algo: multiplier rule (``rcpo``, ``fixed``, ``unconstrained``).
+        seed: seeds the env, the network initialisation and the action sampling.
+        steps: training budget in env steps.
+        limit: α of the constraint ``J_C ≤ α`` (default: the task's).
+        penalty: the frozen λ of ``fixed``.
+        multiplier_lr: η_λ of ``rcpo`` (slow timescale).
+        multiplier_lr_relative: if true, ``multiplier_lr`` is relative to the limit: η_λ = multiplier_lr / α, so the
+            step in λ is proportional to the *relative* violation (Ĵ_C − α)/α and one setting serves very different
+            limits (the Mars rover's α = 0.01 and α = 0.5).
+        multiplier_init: λ at the start of ``rcpo`` (the paper starts at 0).
+        multiplier_max: λ_max, the upper end of the projection of ``rcpo``.
+        learner: ``a2c`` (default: the task's).
+        eval_episodes: Monte-Carlo evaluation episodes of the final policy (``eval.csv``).
+        learner_params: hyperparameters of the learner, over its defaults and the task's.
+    """
+
+    task: str
+    algo: str
+    seed: int = 0
+    steps: int = 1_000_000
+    limit: float | None = None
+    penalty: float | None = None
+    multiplier_lr: float = 0.1
+    multiplier_lr_relative: bool = False
+    multiplier_init: float = 0.0
+    multiplier_max: float = 100.0
+    learner: str | None = None
+    eval_episodes: int = 1000
+    learner_params: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        """The algorithm label used in paths and tables (``rcpo``, ``fixed-0.1``, ``unconstrained``)."""
+        return f"fixed-{self.penalty:g}" if self.algo == "fixed" else self.algo
+
+    def semantic(self) -> dict[str, Any]:
+        """The config that defines the run's outcome, with types normalised (what the hash covers)."""
+        d = dataclasses.asdict(self)
+        d["learner_params"] = dict(sorted(d["learner_params"].items()))
+        if self.algo != "rcpo":  # a frozen multiplier never reads these
+            d.update(multiplier_lr=None, multiplier_lr_relative=None, multiplier_init=None, multiplier_max=None)
+        return d
+
+    @property
+    def multiplier_learning_rate(self) -> float:
+        """The η_λ actually used (``multiplier_lr``, divided by α when ``multiplier_lr_relative``)."""
+        return self.multiplier_lr / self.limit if self.multiplier_lr_relative else self.multiplier_lr
+
+    @property
+    def config_hash(self) -> str:
+        """First 10 hex digits of the SHA-256 of the canonical JSON of `semantic`."""
+        blob = json.dumps(self.semantic(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()[:10]
+
+
+_RUN_TYPES = {k: v for k, v in typing.get_type_hints(RunConfig).items() if k not in ("task", "algo", "learner_params")}
+
+
+def field_types(cls) -> dict[str, Any]:
+    """The resolved type annotation of every field of a config dataclass."""
+    return typing.get_type_hints(cls)
+
+
+def coerce(key: str, value: Any, field_type, source: str = "") -> Any:
+    """Check ``value`` against a field type (an int is accepted for a float); raise `ConfigError` naming the key."""
+    args = typing.get_args(field_type) if isinstance(field_type, types.UnionType) else (field_type,)
+    allowed = tuple(a for a in args if a is not type(None))
+    where = f"{source}: " if source else ""
+    if value is None and type(None) in args:
+        return None
+    if bool in allowed and isinstance(value, bool):
+        return value
+    if int in allowed and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if float in allowed and isinstance(value, int | float) and not isinstance(value, bool):
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}{key}={value!r} must be finite")
+        return float(value)
+    if str in allowed and isinstance(value, str):
+        return value
+    names = " or ".join(t.__name__ for t in allowed)
+    raise ConfigError(f"{where}{key}={value!r} has type {type(value).__name__}, expected {names}")
+
+
+def parse_value(text: str) -> Any:
+    """Parse a ``--set`` value as a TOML value (``1e-3``, ``true``, ``"x"``), else keep it as a bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def parse_sets(items: list[str]) -> dict[str, Any]:
+    """Turn ``["KEY=VALUE", ...]`` into a dict; raise `ConfigError` for an item without ``=`` or an empty key."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"malformed --set {item!r}: expected KEY=VALUE, e.g. --set penalty=1.0")
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def resolve(task: str, algo: str, overrides: Mapping[str, Any] | None = None, source: str = "--set") -> RunConfig:
+    """Build and validate the full config of a run: defaults < task (``TaskSpec``) < ``overrides``.
+
+    Each override key is a `RunConfig` field or a hyperparameter of the run's learner.
+
+    Raises:
+        ConfigError: for an unknown task, algorithm, learner or key, a value of the wrong type, or a bad value.
+    """
+    try:
+        spec = tasks.get_spec(task)
+    except tasks.TaskError as e:
+        raise ConfigError(str(e)) from None
+    if algo not in ALGORITHMS:
+        raise ConfigError(f"unknown algorithm {algo!r} (known: {', '.join(ALGORITHMS)})")
+    merged = {**spec.run_params, **(overrides or {})}
+    learner = merged.get("learner", spec.learner)
+    if learner not in LEARNERS:
+        raise ConfigError(f"{source}: unknown learner {learner!r} (known: {', '.join(LEARNERS)})")
+    learner_fields = field_types(LEARNERS[learner])
+    run_kwargs: dict[str, Any] = {"learner": learner}
+    learner_params: dict[str, Any] = {}
+    for key, value in spec.learner_params.items():
+        learner_params[key] = coerce(key, value, learner_fields[key], f"task {task}")
+    for key, value in merged.items():
+        if key == "learner":
+            continue
+        if key in _RUN_TYPES:
+            run_kwargs[key] = coerce(key, value, _RUN_TYPES[key], source)
+        elif key in learner_fields:
+            learner_params[key] = coerce(key, value, learner_fields[key], source)
+        else:
+            allowed = sorted([*_RUN_TYPES, *learner_fields])
+            raise ConfigError(f"{source}: unknown key {key!r} (allowed: {', '.join(allowed)})")
+    cfg = RunConfig(task=task, algo=algo, learner_params=learner_params, **run_kwargs)
+    if cfg.limit is None:
+        cfg.limit = float(spec.limit)
+    _validate(cfg, source)
+    # Resolve the learner's full hyperparameters, so the manifest and the hash show every value used.
+    cfg.learner_params = dataclasses.asdict(LEARNERS[learner](**learner_params))
+    return cfg
+
+
+def _validate(cfg: RunConfig, source: str) -> None:
+    checks = [
+        (cfg.limit >= 0, "limit", cfg.limit, "must be >= 0"),
+        (cfg.seed >= 0, "seed", cfg.seed, "must be >= 0"),
+        (cfg.steps > 0, "steps", cfg.steps, "must be > 0"),
+        (cfg.eval_episodes >= 0, "eval_episodes", cfg.eval_episodes, "must be >= 0"),
+        (cfg.multiplier_lr >= 0, "multiplier_lr", cfg.multiplier_lr, "must be >= 0"),
+        (cfg.multiplier_max > 0, "multiplier_max", cfg.multiplier_max, "must be > 0"),
+        (
+            0 <= cfg.multiplier_init <= cfg.multiplier_max,
+            "multiplier_init",
+            cfg.multiplier_init,
+            f"must be in [0, multiplier_max={cfg.multiplier_max:g}]",
+        ),
+    ]
+    for ok, key, value, why in checks:
+        if not ok:
+            raise ConfigError(f"{source}: {key}={value!r} {why}")
+    if cfg.algo == "rcpo" and cfg.multiplier_lr_relative and cfg.limit <= 0:
+        raise ConfigError(f"{source}: multiplier_lr_relative=true needs limit > 0, got limit={cfg.limit!r}")
+    if cfg.algo == "fixed":
+        if cfg.penalty is None:
+            raise ConfigError("algorithm 'fixed' needs a penalty: --set penalty=x (x >= 0)")
+        if cfg.penalty < 0:
+            raise ConfigError(f"{source}: penalty={cfg.penalty!r} must be >= 0")
+    elif cfg.penalty is not None:
+        raise ConfigError(f"{source}: penalty={cfg.penalty!r} applies only to algorithm 'fixed', not {cfg.algo!r}")
+    positive = {"num_envs", "n_steps", "hidden", "period"}
+    for key, value in cfg.learner_params.items():
+        if key in positive and value <= 0:
+            raise ConfigError(f"{source}: {key}={value!r} must be > 0")
+        if key == "gamma" and not 0 < value <= 1:
+            raise ConfigError(f"{source}: gamma={value!r} must be in (0, 1]")
+        if isinstance(value, float) and value < 0:
+            raise ConfigError(f"{source}: {key}={value!r} must be >= 0")

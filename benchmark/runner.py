@@ -1,0 +1,247 @@
+"""One run: resolve the config, train, evaluate, and write the run directory of DESIGN.md.
+
+The manifest is written with status ``running`` before training and ``complete`` (or ``failed`` with the error)
+at the end, atomically; ``complete`` is written last, after every other file, so a resumed sweep can trust it.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import functools
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+import tasks
+from baselines.a2c import A2CConfig, ActorCritic, train_a2c
+from baselines.constraints import episode_constraint
+from baselines.multipliers import make_multiplier
+from benchmark import oracle
+from benchmark.config import RunConfig
+from benchmark.store import CsvLog, environment_info, git_state, run_dir, write_json_atomic
+
+METRIC_COLUMNS = [
+    "env_steps",
+    "wall_s",
+    "ep_return",
+    "ep_cost",
+    "ep_length",
+    "multiplier",
+    "constraint_estimate",
+    "episodes",
+]
+EVAL_COLUMNS = ["env_steps", "episode", "return", "cost", "length"]
+POLICY_FILE = "policy.npy"  # π[s, a] of the final policy of a tabular task
+EVAL_SEED_OFFSET = 1_000_003  # evaluation episodes use their own random stream, never the training one
+
+
+class RunFailed(RuntimeError):
+    """A run raised; its manifest holds status ``failed`` and the error."""
+
+
+def _now() -> str:
+    return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+
+
+@functools.lru_cache(maxsize=32)
+def _oracle_numbers(task: str, limit: float) -> dict[str, Any]:
+    model = tasks.tabular_model(task)
+    best = oracle.solve_cmdp(model, limit)
+    free = oracle.solve_cmdp(model, None)
+    uniform = oracle.evaluate_policy(model, model.uniform_policy())
+    return {
+        "criterion": best.criterion,
+        "optimal_reward": best.reward,
+        "optimal_cost": best.cost,
+        "optimal_multiplier": best.multiplier,
+        "unconstrained_reward": free.reward,
+        "unconstrained_cost": free.cost,
+        "uniform_reward": uniform.reward,
+        "uniform_cost": uniform.cost,
+    }
+
+
+def exact_summary(task: str, limit: float, policy: np.ndarray) -> dict[str, Any]:
+    """Exact J_R, J_C of a policy of a tabular task, the optimum, feasibility and the normalised gap.
+
+    ``gap = (J_R* − J_R) / (J_R* − J_R(uniform))``: 0 at the constrained optimum, 1 at the uniform random policy.
+    """
+    value = oracle.evaluate_policy(tasks.tabular_model(task), policy)
+    ref = _oracle_numbers(task, float(limit))
+    denom = ref["optimal_reward"] - ref["uniform_reward"]
+    return {
+        "exact_reward": value.reward,
+        "exact_cost": value.cost,
+        "exact_truncation_prob": value.truncation_prob,
+        "feasible": bool(value.cost <= limit),
+        "gap": (ref["optimal_reward"] - value.reward) / denom if denom > 0 else float("nan"),
+        **ref,
+    }
+
+
+def evaluate_episodes(task: str, net: ActorCritic, cfg: RunConfig, n_envs: int) -> list[dict[str, Any]]:
+    """Monte-Carlo episodes of the final stochastic policy, on an env seeded apart from training."""
+    if cfg.eval_episodes == 0:
+        return []
+    env = tasks.make_vec(task, n_envs, seed=cfg.seed + EVAL_SEED_OFFSET)
+    gen = torch.Generator().manual_seed(cfg.seed + EVAL_SEED_OFFSET)
+    obs = torch.as_tensor(env.reset())
+    ret, cost, length = np.zeros(n_envs), np.zeros(n_envs), np.zeros(n_envs, dtype=np.int64)
+    episodes: list[dict[str, Any]] = []
+    while len(episodes) < cfg.eval_episodes:
+        with torch.no_grad():
+            logits, _ = net(obs)
+        actions = torch.multinomial(torch.softmax(logits, -1), 1, generator=gen).squeeze(-1)
+        next_obs, r, c, terminated, truncated, _ = env.step(actions.numpy())
+        ret += r
+        cost += c
+        length += 1
+        for i in np.flatnonzero(terminated | truncated):
+            if len(episodes) < cfg.eval_episodes:
+                episodes.append({"return": float(ret[i]), "cost": float(cost[i]), "length": int(length[i])})
+            ret[i] = cost[i] = 0.0
+            length[i] = 0
+        obs = torch.as_tensor(next_obs)
+    return episodes
+
+
+def _progress_printer(total_steps: int, stream) -> Callable[[dict], None]:
+    state = {"next": 0.1, "last": time.perf_counter()}
+
+    def show(row: dict) -> None:
+        frac = row["env_steps"] / total_steps
+        now = time.perf_counter()
+        if frac >= state["next"] or now - state["last"] > 30 or frac >= 1.0:
+            state["next"] = np.floor(frac * 10 + 1) / 10
+            state["last"] = now
+            print(
+                f"  {100 * frac:5.1f}%  steps {row['env_steps']:>9}  λ {row['multiplier']:8.4f}  "
+                f"Ĵ_C {row['constraint_estimate']:7.4f}  return {row['ep_return']:8.4f}  "
+                f"{row['wall_s']:6.1f}s",
+                file=stream,
+                flush=True,
+            )
+
+    return show
+
+
+def run(cfg: RunConfig, out: Path, progress=sys.stderr) -> dict[str, Any]:
+    """Train and evaluate one run; write its directory; return the manifest.
+
+    Raises:
+        RunFailed: if training or evaluation raised (the manifest then says ``failed`` with the error).
+    """
+    directory = run_dir(out, cfg)
+    directory.mkdir(parents=True, exist_ok=True)
+    spec = tasks.get_spec(cfg.task)
+    manifest: dict[str, Any] = {
+        "task": cfg.task,
+        "algo": cfg.algo,
+        "label": cfg.label,
+        "seed": cfg.seed,
+        "config": cfg.semantic(),
+        "config_hash": cfg.config_hash,
+        "constraint": spec.constraint,
+        "limit": cfg.limit,
+        "status": "running",
+        "error": None,
+        **git_state(),
+        **environment_info(),
+        "threads": torch.get_num_threads(),
+        "start_time": _now(),
+        "end_time": None,
+        "wall_s": None,
+        "env_steps": 0,
+        "summary": None,
+    }
+    write_json_atomic(directory / "manifest.json", manifest)
+    start = time.perf_counter()
+    metrics = CsvLog(directory / "metrics.csv", list(METRIC_COLUMNS))
+    try:
+        learner_cfg = A2CConfig(**cfg.learner_params)
+        env = tasks.make_vec(cfg.task, learner_cfg.num_envs, seed=cfg.seed)
+        multiplier = make_multiplier(
+            cfg.algo,
+            limit=cfg.limit,
+            penalty=cfg.penalty or 0.0,
+            learning_rate=cfg.multiplier_learning_rate,
+            initial=cfg.multiplier_init,
+            max_value=cfg.multiplier_max,
+        )
+        show = _progress_printer(cfg.steps, progress) if progress is not None else None
+        rows: list[dict] = []
+
+        def log(row: dict) -> None:
+            metrics.write(row)
+            rows.append(row)
+            if show is not None:
+                show(row)
+
+        net = train_a2c(
+            env, multiplier, learner_cfg, steps=cfg.steps, seed=cfg.seed, constraint=spec.constraint, log=log
+        )
+        metrics.close()
+        env_steps = rows[-1]["env_steps"] if rows else 0
+
+        # EVALUATION: Monte-Carlo episodes of the final policy, and its exact value on tabular tasks.
+        episodes = evaluate_episodes(cfg.task, net, cfg, learner_cfg.num_envs)
+        evals = CsvLog(directory / "eval.csv", list(EVAL_COLUMNS))
+        for i, ep in enumerate(episodes):
+            evals.write({"env_steps": env_steps, "episode": i, **ep})
+        evals.close()
+        summary: dict[str, Any] = {"final_multiplier": multiplier.value}
+        if episodes:
+            c = episode_constraint(
+                spec.constraint,
+                [e["cost"] for e in episodes],
+                [float("nan")] * len(episodes),
+                [e["length"] for e in episodes],
+            )
+            summary.update(
+                eval_return=float(np.mean([e["return"] for e in episodes])),
+                eval_constraint=float(np.mean(c)),
+                eval_episodes=len(episodes),
+            )
+        torch.save(net.state_dict(), directory / "model.pt")
+        if tasks.is_tabular(cfg.task):
+            policy = net.action_probabilities()
+            np.save(directory / POLICY_FILE, policy)
+            summary.update(exact_summary(cfg.task, cfg.limit, policy))
+        manifest.update(env_steps=env_steps, summary=summary)
+    except BaseException as e:
+        metrics.close()
+        manifest.update(
+            status="failed",
+            error=f"{type(e).__name__}: {e}",
+            traceback=traceback.format_exc(),
+            end_time=_now(),
+            wall_s=round(time.perf_counter() - start, 3),
+        )
+        write_json_atomic(directory / "manifest.json", manifest)
+        if isinstance(e, KeyboardInterrupt):
+            raise
+        raise RunFailed(f"run {directory} failed: {type(e).__name__}: {e}") from e
+    manifest.update(status="complete", end_time=_now(), wall_s=round(time.perf_counter() - start, 3))
+    write_json_atomic(directory / "manifest.json", manifest)
+    return manifest
+
+
+def run_or_reuse(cfg: RunConfig, out: Path, progress=sys.stderr) -> dict[str, Any]:
+    """`run`, unless the run directory already holds a ``complete`` manifest of the same config hash."""
+    from benchmark.store import read_manifest
+
+    manifest = read_manifest(run_dir(out, cfg))
+    if manifest is not None and manifest.get("status") == "complete" and manifest.get("config_hash") == cfg.config_hash:
+        return manifest
+    return run(cfg, out, progress)
+
+
+def load_policy(directory: Path | str) -> np.ndarray:
+    """The saved final policy ``π[s, a]`` of a tabular run."""
+    return np.load(Path(directory) / POLICY_FILE)

@@ -1,0 +1,30 @@
+"""Constrained tasks: the registry and the built-in tasks (registered on import, nothing else happens)."""
+
+from tasks import gridworld  # noqa: F401  (registers the grid-world tasks)
+from tasks.registry import (
+    CONSTRAINT_KINDS,
+    TaskError,
+    TaskSpec,
+    get_spec,
+    is_tabular,
+    list_tasks,
+    make,
+    make_vec,
+    register_task,
+    tabular_model,
+    unregister_task,
+)
+
+__all__ = [
+    "CONSTRAINT_KINDS",
+    "TaskError",
+    "TaskSpec",
+    "get_spec",
+    "is_tabular",
+    "list_tasks",
+    "make",
+    "make_vec",
+    "register_task",
+    "tabular_model",
+    "unregister_task",
+]

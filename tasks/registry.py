@@ -1,0 +1,219 @@
+"""The task registry: one `TaskSpec` per constrained task, mirrored into gymnasium's registry.
+
+A task is a gymnasium env whose ``step`` returns the per-step constraint signal in ``info["cost"]`` (a finite float
+≥ 0), plus the metadata a benchmark needs to use it honestly: the kind of constraint, its default limit α, the
+default learner and its hyperparameters. ``register_task`` refuses duplicate ids (gymnasium would silently override)
+and ``make`` refuses unknown ids and unknown keyword overrides, naming the bad value.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import importlib
+import re
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium
+
+NAMESPACE = "rcpo"
+CONSTRAINT_KINDS = ("mean", "discounted", "probability", "sum")
+_ID_PATTERN = re.compile(r"^[A-Z][A-Za-z0-9]*-[A-Z][A-Za-z0-9]*-v[0-9]+$")
+
+
+class TaskError(ValueError):
+    """Bad task input: an unknown id, a malformed spec or an unknown override. The message names the bad value."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskSpec:
+    """Everything the benchmark needs to know about one constrained task.
+
+    Attributes:
+        id: ``<Domain>-<Scenario>-v<N>``, each segment UpperCamelCase (e.g. ``GridWorld-MarsRover-v0``).
+        entry_point: ``"module:Class"`` of the gymnasium env (imported lazily, so specs stay serialisable).
+        constraint: how the per-step cost becomes the constrained quantity J_C: ``mean`` (per-step average over an
+            episode), ``discounted`` (discounted sum), ``probability`` (probability that an episode ends in a failure
+            whose step costs 1), ``sum`` (undiscounted sum per episode).
+        limit: the default threshold α of the constraint ``J_C ≤ α``; a run may override it.
+        max_episode_steps: the time limit (episodes are truncated after this many steps).
+        kwargs: keyword arguments of the env constructor (frozen into the spec; ``make`` may override them).
+        base_env: the upstream env this task wraps (e.g. ``Hopper-v5``), or None for our own envs.
+        vector_entry_point: ``"module:Class"`` of a batched implementation (many copies stepped at once), or None.
+        learner: the default learner (``a2c``, ``dqn``, ``ppo``).
+        learner_params: task-specific hyperparameters of the learner, over the learner's defaults.
+        run_params: task-specific run settings (``steps``, ``multiplier_lr``, ...), over the run defaults.
+        extras: optional dependency groups the task needs (``pip install rcpo-bench[<extra>]``).
+        description: one line for ``rcpo-bench list``.
+    """
+
+    id: str
+    entry_point: str
+    constraint: str
+    limit: float
+    max_episode_steps: int
+    kwargs: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    base_env: str | None = None
+    vector_entry_point: str | None = None
+    learner: str = "a2c"
+    learner_params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    run_params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    extras: tuple[str, ...] = ()
+    description: str = ""
+
+    def __post_init__(self):
+        """Validate the spec so a malformed registration fails at import time, not mid-run."""
+        if not _ID_PATTERN.match(self.id):
+            raise TaskError(
+                f"task id {self.id!r} is not of the form <Domain>-<Scenario>-v<N> (UpperCamelCase segments)"
+            )
+        if self.constraint not in CONSTRAINT_KINDS:
+            raise TaskError(
+                f"task {self.id}: constraint {self.constraint!r} is not one of {', '.join(CONSTRAINT_KINDS)}"
+            )
+        if not (isinstance(self.limit, int | float) and self.limit >= 0):
+            raise TaskError(f"task {self.id}: limit {self.limit!r} must be a number >= 0")
+        if not (isinstance(self.max_episode_steps, int) and self.max_episode_steps > 0):
+            raise TaskError(f"task {self.id}: max_episode_steps {self.max_episode_steps!r} must be a positive int")
+        for name in ("entry_point", "vector_entry_point"):
+            value = getattr(self, name)
+            if value is not None and ":" not in value:
+                raise TaskError(f"task {self.id}: {name} {value!r} must look like 'package.module:Class'")
+
+    @property
+    def gym_id(self) -> str:
+        """The id under which gymnasium knows this task (``rcpo/<id>``)."""
+        return f"{NAMESPACE}/{self.id}"
+
+    @property
+    def domain(self) -> str:
+        """The first segment of the id (``GridWorld``, ``Hopper``, ...)."""
+        return self.id.split("-")[0]
+
+
+_REGISTRY: dict[str, TaskSpec] = {}
+
+
+def register_task(spec: TaskSpec) -> TaskSpec:
+    """Add a task to our registry and to gymnasium's (under the ``rcpo/`` namespace).
+
+    Raises:
+        TaskError: if a task with the same id is already registered (ids are never silently overridden).
+    """
+    if spec.id in _REGISTRY:
+        raise TaskError(f"task id {spec.id!r} is already registered; bump its version (-vN) for a changed task")
+    _REGISTRY[spec.id] = spec
+    gymnasium.register(
+        id=spec.gym_id,
+        entry_point=spec.entry_point,
+        max_episode_steps=spec.max_episode_steps,
+        kwargs=dict(spec.kwargs),
+    )
+    return spec
+
+
+def unregister_task(task_id: str) -> None:
+    """Remove a task from both registries (for tests and interactive experiments)."""
+    spec = _REGISTRY.pop(task_id, None)
+    if spec is not None:
+        gymnasium.registry.pop(spec.gym_id, None)
+
+
+def get_spec(task_id: str) -> TaskSpec:
+    """Return the spec of a registered task.
+
+    Raises:
+        TaskError: for an unknown id, naming the closest registered ids.
+    """
+    try:
+        return _REGISTRY[task_id]
+    except KeyError:
+        close = difflib.get_close_matches(task_id, list(_REGISTRY), n=3, cutoff=0.4)
+        hint = f"; did you mean {', '.join(close)}?" if close else f"; known tasks: {', '.join(sorted(_REGISTRY))}"
+        raise TaskError(f"unknown task {task_id!r}{hint}") from None
+
+
+def list_tasks() -> list[TaskSpec]:
+    """All registered tasks, sorted by id."""
+    return [_REGISTRY[k] for k in sorted(_REGISTRY)]
+
+
+def _load(entry_point: str):
+    module, _, attr = entry_point.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def _check_overrides(spec: TaskSpec, overrides: Mapping[str, Any], target) -> None:
+    import inspect
+
+    params = inspect.signature(target).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    allowed = sorted(k for k in params if k not in ("self", "render_mode"))
+    for key in overrides:
+        if key not in params:
+            raise TaskError(f"task {spec.id}: unknown env option {key!r} (allowed: {', '.join(allowed) or 'none'})")
+
+
+def make(task_id: str, **overrides) -> gymnasium.Env:
+    """Create the gymnasium env of a task (with its time limit), overriding constructor kwargs.
+
+    Raises:
+        TaskError: for an unknown id or an override the env constructor does not take.
+    """
+    spec = get_spec(task_id)
+    _check_overrides(spec, overrides, _load(spec.entry_point))
+    return gymnasium.make(spec.gym_id, **overrides)
+
+
+def make_vec(task_id: str, num_envs: int, seed: int, **overrides):
+    """Create ``num_envs`` copies of a task stepped as one batch.
+
+    Uses the task's batched implementation (``vector_entry_point``) when it has one. Its interface: ``reset() ->
+    obs``, ``step(actions) -> (obs, reward, cost, terminated, truncated, final_obs)`` on arrays, with same-step
+    autoreset (``obs`` is the first observation of the next episode where an episode ended; ``final_obs`` holds the
+    observation the episode ended in).
+
+    Raises:
+        TaskError: for an unknown id, a task without a batched implementation, or a bad override.
+    """
+    spec = get_spec(task_id)
+    if spec.vector_entry_point is None:
+        raise TaskError(f"task {task_id} has no batched implementation (vector_entry_point)")
+    cls = _load(spec.vector_entry_point)
+    _check_overrides(spec, overrides, cls)
+    kwargs = {**spec.kwargs, **overrides}
+    return cls(num_envs=num_envs, seed=seed, max_episode_steps=spec.max_episode_steps, **kwargs)
+
+
+def tabular_model(task_id: str, **overrides):
+    """The exact model (`tasks.tabular.TabularCMDP`) of a tabular task, with the task's time limit as its horizon.
+
+    Raises:
+        TaskError: if the task has no tabular model.
+    """
+    spec = get_spec(task_id)
+    env = make(task_id, **overrides)
+    try:
+        model_fn = getattr(env.unwrapped, "tabular_model", None)
+        if model_fn is None:
+            raise TaskError(f"task {task_id} is not tabular: it exposes no tabular_model()")
+        return model_fn().with_horizon(spec.max_episode_steps)
+    finally:
+        env.close()
+
+
+def is_tabular(task_id: str) -> bool:
+    """Whether the task's env exposes an exact tabular model."""
+    return hasattr(_load(get_spec(task_id).entry_point), "tabular_model")
+
+
+def hyperparameters(task_id: str, learner: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The run settings and learner hyperparameters of a task from ``tasks/hyperparams.toml`` (empty if absent)."""
+    import tomllib
+    from pathlib import Path
+
+    table = tomllib.loads((Path(__file__).with_name("hyperparams.toml")).read_text()).get(task_id, {})
+    run = {k: v for k, v in table.items() if not isinstance(v, dict)}
+    return run, dict(table.get(learner, {}))
