@@ -46,8 +46,9 @@ class A2CConfig:
         max_grad_norm: gradient-norm clip.
         hidden: width of the shared torso.
         period: learner updates per multiplier update and per metrics row.
-        normalize_advantage: standardise the advantages of each batch, so the policy's step size does not change
-            with the scale of the penalised reward (which λ changes by orders of magnitude).
+        normalize_advantage: standardise the advantages of each batch. Off by default: when a batch holds almost
+            one action, standardising blows value noise up to unit scale and the softmax saturates, so the policy
+            stops responding to λ (measured on a two-armed bandit: λ overshot λ* = 0.5 to 25 before it switched).
     """
 
     num_envs: int = 32
@@ -62,7 +63,7 @@ class A2CConfig:
     max_grad_norm: float = 0.5
     hidden: int = 64
     period: int = 20
-    normalize_advantage: bool = True
+    normalize_advantage: bool = False
 
 
 class ActorCritic(nn.Module):
@@ -88,6 +89,20 @@ class ActorCritic(nn.Module):
         """``π[s, a]`` for every cell, for exact evaluation of tabular tasks."""
         logits, _ = self(torch.arange(self.n_obs))
         return torch.softmax(logits.double(), -1).numpy()
+
+
+def nstep_returns(rewards: np.ndarray, dones: np.ndarray, last_value: np.ndarray, gamma: float) -> np.ndarray:
+    """n-step targets ``G_t = r_t + γ (1 − d_t) G_{t+1}``, ``G_n = V(s_n)``, over a ``[steps, envs]`` rollout.
+
+    ``dones`` marks steps after which the episode ended; a truncated step's reward must already include
+    ``γ V(s_final)`` (the rollout adds it), so the cut here is right for both termination and truncation.
+    """
+    returns = np.empty(rewards.shape, dtype=np.float64)
+    running = np.asarray(last_value, dtype=np.float64)
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        running = rewards[t] + gamma * (1.0 - dones[t]) * running
+        returns[t] = running
+    return returns
 
 
 class NonFiniteError(RuntimeError):
@@ -161,11 +176,7 @@ def train_a2c(
         # RETURNS: n-step targets G_t, cut where an episode ended.
         with torch.no_grad():
             _, last_value = net(obs)
-        returns = np.empty((n_steps, n_envs))
-        running = last_value.numpy().astype(np.float64)
-        for t in range(n_steps - 1, -1, -1):
-            running = rew_buf[t] + cfg.gamma * (1.0 - done_buf[t]) * running
-            returns[t] = running
+        returns = nstep_returns(rew_buf, done_buf, last_value.numpy(), cfg.gamma)
 
         # ACTOR-CRITIC UPDATE on the penalised returns (fast timescale).
         logits, values = net(obs_buf.reshape(-1))

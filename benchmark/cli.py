@@ -54,6 +54,14 @@ def cmd_run(args) -> int:
         cfg = resolve(args.task, args.algo, overrides)
     except ConfigError as e:
         return _fail(str(e))
+    import tasks
+    from benchmark import oracle
+
+    if tasks.is_tabular(cfg.task):  # refuse an unreachable limit before training, not after
+        try:
+            oracle.solve_cmdp(tasks.tabular_model(cfg.task), cfg.limit)
+        except oracle.InfeasibleError as e:
+            return _fail(f"{cfg.task}: limit {cfg.limit:g}: {e}")
     import torch
 
     from benchmark.runner import RunFailed, run

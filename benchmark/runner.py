@@ -85,30 +85,31 @@ def exact_summary(task: str, limit: float, policy: np.ndarray) -> dict[str, Any]
     }
 
 
-def evaluate_episodes(task: str, net: ActorCritic, cfg: RunConfig, n_envs: int) -> list[dict[str, Any]]:
-    """Monte-Carlo episodes of the final stochastic policy, on an env seeded apart from training."""
-    if cfg.eval_episodes == 0:
+def evaluate_episodes(task: str, net: ActorCritic, cfg: RunConfig) -> list[dict[str, Any]]:
+    """Monte-Carlo episodes of the final stochastic policy, on envs seeded apart from training.
+
+    One episode per env copy (``eval_episodes`` copies in one batch): taking the first N episodes to finish from
+    fewer copies would over-represent short episodes (here: crashes) and bias both return and constraint.
+    """
+    n = cfg.eval_episodes
+    if n == 0:
         return []
-    env = tasks.make_vec(task, n_envs, seed=cfg.seed + EVAL_SEED_OFFSET)
+    env = tasks.make_vec(task, n, seed=cfg.seed + EVAL_SEED_OFFSET)
     gen = torch.Generator().manual_seed(cfg.seed + EVAL_SEED_OFFSET)
     obs = torch.as_tensor(env.reset())
-    ret, cost, length = np.zeros(n_envs), np.zeros(n_envs), np.zeros(n_envs, dtype=np.int64)
-    episodes: list[dict[str, Any]] = []
-    while len(episodes) < cfg.eval_episodes:
+    ret, cost, length = np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
+    running = np.ones(n, dtype=bool)
+    while running.any():
         with torch.no_grad():
             logits, _ = net(obs)
         actions = torch.multinomial(torch.softmax(logits, -1), 1, generator=gen).squeeze(-1)
         next_obs, r, c, terminated, truncated, _ = env.step(actions.numpy())
-        ret += r
-        cost += c
-        length += 1
-        for i in np.flatnonzero(terminated | truncated):
-            if len(episodes) < cfg.eval_episodes:
-                episodes.append({"return": float(ret[i]), "cost": float(cost[i]), "length": int(length[i])})
-            ret[i] = cost[i] = 0.0
-            length[i] = 0
+        ret += np.where(running, r, 0.0)
+        cost += np.where(running, c, 0.0)
+        length += running
+        running &= ~(terminated | truncated)
         obs = torch.as_tensor(next_obs)
-    return episodes
+    return [{"return": float(ret[i]), "cost": float(cost[i]), "length": int(length[i])} for i in range(n)]
 
 
 def _progress_printer(total_steps: int, stream) -> Callable[[dict], None]:
@@ -190,7 +191,7 @@ def run(cfg: RunConfig, out: Path, progress=sys.stderr) -> dict[str, Any]:
         env_steps = rows[-1]["env_steps"] if rows else 0
 
         # EVALUATION: Monte-Carlo episodes of the final policy, and its exact value on tabular tasks.
-        episodes = evaluate_episodes(cfg.task, net, cfg, learner_cfg.num_envs)
+        episodes = evaluate_episodes(cfg.task, net, cfg)
         evals = CsvLog(directory / "eval.csv", list(EVAL_COLUMNS))
         for i, ep in enumerate(episodes):
             evals.write({"env_steps": env_steps, "episode": i, **ep})

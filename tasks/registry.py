@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import importlib
 import re
 from collections.abc import Mapping
@@ -170,17 +171,20 @@ def make(task_id: str, **overrides) -> gymnasium.Env:
 def make_vec(task_id: str, num_envs: int, seed: int, **overrides):
     """Create ``num_envs`` copies of a task stepped as one batch.
 
-    Uses the task's batched implementation (``vector_entry_point``) when it has one. Its interface: ``reset() ->
-    obs``, ``step(actions) -> (obs, reward, cost, terminated, truncated, final_obs)`` on arrays, with same-step
-    autoreset (``obs`` is the first observation of the next episode where an episode ended; ``final_obs`` holds the
-    observation the episode ended in).
+    Uses the task's batched implementation (``vector_entry_point``) when it has one, else gymnasium's
+    `SyncVectorEnv` (`tasks.vector.GymVecAdapter`). The interface: ``reset() -> obs``, ``step(actions) -> (obs,
+    reward, cost, terminated, truncated, final_obs)`` on arrays, with same-step autoreset (``obs`` is the first
+    observation of the next episode where an episode ended; ``final_obs`` holds the observation it ended in).
 
     Raises:
-        TaskError: for an unknown id, a task without a batched implementation, or a bad override.
+        TaskError: for an unknown id or a bad override.
     """
     spec = get_spec(task_id)
     if spec.vector_entry_point is None:
-        raise TaskError(f"task {task_id} has no batched implementation (vector_entry_point)")
+        from tasks.vector import GymVecAdapter
+
+        _check_overrides(spec, overrides, _load(spec.entry_point))
+        return GymVecAdapter([functools.partial(make, task_id, **overrides) for _ in range(num_envs)], seed)
     cls = _load(spec.vector_entry_point)
     _check_overrides(spec, overrides, cls)
     kwargs = {**spec.kwargs, **overrides}

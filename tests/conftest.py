@@ -1,0 +1,17 @@
+"""Shared test set-up: a bytecode cache folder for subprocesses, one torch thread, the repo root."""
+
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+# PYTHONDONTWRITEBYTECODE=1 on this machine: without a cache folder every CLI subprocess recompiles torch (~10 s).
+os.environ.setdefault("PYTHONPYCACHEPREFIX", str(ROOT / ".cache" / "pycache"))
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_thread():
+    import torch
+
+    torch.set_num_threads(1)

@@ -1,0 +1,156 @@
+"""End to end through the command line: bad input, the run directory, determinism, the oracle command."""
+
+import json
+import subprocess
+import sys
+
+import gymnasium
+import pandas as pd
+import pytest
+
+import tasks
+
+from benchmark.config import ConfigError, parse_sets, resolve
+
+TASK = "GridWorld-MarsRover-v0"
+
+
+def cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True, text=True, cwd=cwd)
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["run", "GridWorld-MarsRovr-v0", "rcpo"], "unknown task 'GridWorld-MarsRovr-v0'"),
+        (["run", TASK, "rcpoo"], "unknown algorithm 'rcpoo'"),
+        (["run", TASK, "rcpo", "--set", "limit=-0.5"], "limit=-0.5 must be >= 0"),
+        (["run", TASK, "rcpo", "--set", "limit"], "malformed --set 'limit'"),
+        (["run", TASK, "rcpo", "--set", "lrr=0.1"], "unknown key 'lrr'"),
+        (["run", TASK, "rcpo", "--set", "steps=many"], "steps='many' has type str, expected int"),
+        (["run", TASK, "fixed"], "needs a penalty"),
+        (["oracle", TASK, "--limit", "-1"], "--limit -1 must be >= 0"),
+        (["oracle", "Nope-Task-v0"], "unknown task 'Nope-Task-v0'"),
+    ],
+)
+def test_bad_input_exit_2_one_line(args, needle, tmp_path):
+    res = cli(*args, "--out", str(tmp_path)) if args[0] == "run" else cli(*args)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], res.stderr
+
+
+def test_config_merge_and_hash():
+    a = resolve(TASK, "rcpo", {"seed": 1})
+    b = resolve(TASK, "rcpo", {"seed": 1, "lr": a.learner_params["lr"]})  # same value, spelled out
+    assert a.config_hash == b.config_hash
+    assert resolve(TASK, "rcpo", {"seed": 2}).config_hash != a.config_hash
+    assert resolve(TASK, "rcpo", {"steps": 10}).steps == 10
+    assert resolve(TASK, "fixed", {"penalty": 1}).penalty == 1.0  # int accepted for a float, normalised
+    assert resolve(TASK, "fixed", {"penalty": 1}).config_hash == resolve(TASK, "fixed", {"penalty": 1.0}).config_hash
+    # A frozen multiplier ignores the multiplier's learning rate, so it does not change the run.
+    assert (
+        resolve(TASK, "fixed", {"penalty": 1, "multiplier_lr": 5.0}).config_hash
+        == resolve(TASK, "fixed", {"penalty": 1}).config_hash
+    )
+    assert parse_sets(["limit=0.5", "lr_decay=false", "learner=a2c"]) == {
+        "limit": 0.5,
+        "lr_decay": False,
+        "learner": "a2c",
+    }
+    with pytest.raises(ConfigError, match="penalty=1.0 applies only to algorithm 'fixed'"):
+        resolve(TASK, "rcpo", {"penalty": 1.0})
+    with pytest.raises(ConfigError, match="unknown learner 'ppo'"):
+        resolve(TASK, "rcpo", {"learner": "ppo"})
+
+
+def test_run_writes_the_run_directory_and_is_deterministic(tmp_path):
+    args = ["run", TASK, "rcpo", "--seed", "3", "--steps", "20480", "--set", "eval_episodes=50"]
+    first = cli(*args, "--out", str(tmp_path / "a"))
+    assert first.returncode == 0, first.stderr
+    assert "exact: J_R" in first.stdout and "optimum: J_R*" in first.stdout
+    runs = list((tmp_path / "a" / TASK / "rcpo").iterdir())
+    assert len(runs) == 1 and runs[0].name.endswith("-s3")
+    manifest = json.loads((runs[0] / "manifest.json").read_text())
+    assert manifest["status"] == "complete" and manifest["env_steps"] == 20480
+    assert manifest["config"]["seed"] == 3 and manifest["config_hash"] == runs[0].name.split("-")[0]
+    for key in ("commit", "dirty", "packages", "python", "platform", "threads", "start_time", "end_time", "wall_s"):
+        assert key in manifest
+    s = manifest["summary"]
+    assert 0.0 <= s["exact_cost"] <= 1.0 and s["feasible"] == (s["exact_cost"] <= manifest["limit"])
+    metrics = pd.read_csv(runs[0] / "metrics.csv")
+    assert list(metrics.columns[:8]) == [
+        "env_steps",
+        "wall_s",
+        "ep_return",
+        "ep_cost",
+        "ep_length",
+        "multiplier",
+        "constraint_estimate",
+        "episodes",
+    ]
+    evals = pd.read_csv(runs[0] / "eval.csv")
+    assert len(evals) == 50 and list(evals.columns) == ["env_steps", "episode", "return", "cost", "length"]
+
+    second = cli(*args, "--out", str(tmp_path / "b"))
+    assert second.returncode == 0, second.stderr
+    other = next((tmp_path / "b" / TASK / "rcpo").iterdir())
+    assert other.name == runs[0].name
+    m2 = pd.read_csv(other / "metrics.csv")
+    pd.testing.assert_frame_equal(metrics.drop(columns="wall_s"), m2.drop(columns="wall_s"))
+    pd.testing.assert_frame_equal(evals, pd.read_csv(other / "eval.csv"))
+
+
+class NaNCostEnv(gymnasium.Env):
+    """A broken task: its cost is NaN after a few steps.
+
+    Version History:
+        - v0: test only.
+    """
+
+    observation_space = gymnasium.spaces.Discrete(3)
+    action_space = gymnasium.spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return 0, {}
+
+    def step(self, action):
+        self.t += 1
+        return 0, 0.0, False, False, {"cost": float("nan") if self.t > 5 else 0.0}
+
+
+def test_failed_run_is_recorded_with_its_error(tmp_path):
+    from benchmark.runner import RunFailed, run
+    from benchmark.store import read_manifest, run_dir
+
+    tasks.register_task(
+        tasks.TaskSpec(
+            id="Test-NaNCost-v0",
+            entry_point=f"{__name__}:NaNCostEnv",
+            constraint="mean",
+            limit=0.1,
+            max_episode_steps=50,
+        )
+    )
+    try:
+        cfg = resolve("Test-NaNCost-v0", "rcpo", {"steps": 2000, "num_envs": 2})
+        with pytest.raises(RunFailed, match="non-finite reward or cost"):
+            run(cfg, tmp_path, progress=None)
+        manifest = read_manifest(run_dir(tmp_path, cfg))
+        assert manifest["status"] == "failed" and "NonFiniteError" in manifest["error"]
+    finally:
+        tasks.unregister_task("Test-NaNCost-v0")
+
+
+def test_oracle_command_prints_the_criterion():
+    res = cli("oracle", TASK, "--limit", "0.5")
+    assert res.returncode == 0, res.stderr
+    assert "criterion: undiscounted" in res.stdout and "λ* =" in res.stdout
+
+
+def test_list_shows_tasks_and_algorithms():
+    res = cli("list")
+    assert res.returncode == 0
+    assert TASK in res.stdout and "probability" in res.stdout and "unconstrained" in res.stdout
