@@ -9,7 +9,6 @@ import pandas as pd
 import pytest
 
 import tasks
-
 from benchmark.config import ConfigError, parse_sets, resolve
 
 TASK = "GridWorld-MarsRover-v0"
@@ -58,7 +57,7 @@ def test_config_merge_and_hash():
         "lr_decay": False,
         "learner": "a2c",
     }
-    with pytest.raises(ConfigError, match="penalty=1.0 applies only to algorithm 'fixed'"):
+    with pytest.raises(ConfigError, match=r"penalty=1\.0 applies only to algorithm 'fixed'"):
         resolve(TASK, "rcpo", {"penalty": 1.0})
     with pytest.raises(ConfigError, match="unknown learner 'ppo'"):
         resolve(TASK, "rcpo", {"learner": "ppo"})

@@ -33,7 +33,7 @@ def test_batched_and_gym_views_match_the_model():
     venv = MarsRoverVec(n, seed=0, max_episode_steps=50, layout=SMALL, slip=0.3)
     venv.reset()
     venv.state[:] = 1  # every copy at (0,1), moving down
-    _, _, cost, terminated, _, final = venv.step(np.full(n, 2))
+    _, _, cost, _, _, final = venv.step(np.full(n, 2))
     freq = np.bincount(final, minlength=m.n_states) / n
     assert np.abs(freq - m.P[1, 2]).max() < 4 * np.sqrt(0.25 / n)
     assert cost.mean() == pytest.approx(m.C[1, 2], abs=4 * np.sqrt(0.25 / n))

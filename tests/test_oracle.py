@@ -35,7 +35,7 @@ def test_bandit_inactive_and_infeasible():
     chain = bandit()
     C = chain.C.copy()
     C[0, 1] = 0.5  # now every action costs at least 0.5
-    with pytest.raises(oracle.InfeasibleError, match="least achievable J_C is 0.5"):
+    with pytest.raises(oracle.InfeasibleError, match=r"least achievable J_C is 0\.5"):
         oracle.solve_cmdp(TabularCMDP(chain.P, chain.R, C, chain.mu, chain.terminal, 1.0), limit=0.1)
 
 

@@ -69,7 +69,7 @@ def test_batched_view_steps_and_autoresets(task_id):
     spec = tasks.get_spec(task_id)
     ended = 0
     for _ in range(spec.max_episode_steps + 5):
-        obs, reward, cost, terminated, truncated, final_obs = venv.step(rng.integers(0, venv.n_actions, 4))
+        _, reward, cost, terminated, truncated, _ = venv.step(rng.integers(0, venv.n_actions, 4))
         assert reward.shape == cost.shape == terminated.shape == (4,)
         assert np.isfinite(cost).all() and (cost >= 0).all()
         ended += int((terminated | truncated).sum())
