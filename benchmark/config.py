@@ -42,6 +42,9 @@ class RunConfig:
         multiplier_lr_relative: if true, ``multiplier_lr`` is relative to the limit: η_λ = multiplier_lr / α, so the
             step in λ is proportional to the *relative* violation (Ĵ_C − α)/α and one setting serves very different
             limits (the Mars rover's α = 0.01 and α = 0.5).
+        limit_margin: ``rcpo`` drives Ĵ_C toward the tightened target α·(1 − limit_margin) instead of α. The
+            Lagrangian fixed point lies on the boundary J_C = α, so without a margin the last iterate ends on the
+            wrong side about half the time; feasibility is always judged against α itself.
         multiplier_init: λ at the start of ``rcpo`` (the paper starts at 0).
         multiplier_max: λ_max, the upper end of the projection of ``rcpo``.
         learner: ``a2c`` (default: the task's).
@@ -57,6 +60,7 @@ class RunConfig:
     penalty: float | None = None
     multiplier_lr: float = 0.1
     multiplier_lr_relative: bool = False
+    limit_margin: float = 0.0
     multiplier_init: float = 0.0
     multiplier_max: float = 100.0
     learner: str | None = None
@@ -73,13 +77,24 @@ class RunConfig:
         d = dataclasses.asdict(self)
         d["learner_params"] = dict(sorted(d["learner_params"].items()))
         if self.algo != "rcpo":  # a frozen multiplier never reads these
-            d.update(multiplier_lr=None, multiplier_lr_relative=None, multiplier_init=None, multiplier_max=None)
+            d.update(
+                multiplier_lr=None,
+                multiplier_lr_relative=None,
+                limit_margin=None,
+                multiplier_init=None,
+                multiplier_max=None,
+            )
         return d
 
     @property
     def multiplier_learning_rate(self) -> float:
         """The η_λ actually used (``multiplier_lr``, divided by α when ``multiplier_lr_relative``)."""
         return self.multiplier_lr / self.limit if self.multiplier_lr_relative else self.multiplier_lr
+
+    @property
+    def multiplier_target(self) -> float:
+        """The value RCPO drives the constraint estimate to: α·(1 − limit_margin)."""
+        return self.limit * (1.0 - self.limit_margin)
 
     @property
     def config_hash(self) -> str:
@@ -185,6 +200,7 @@ def _validate(cfg: RunConfig, source: str) -> None:
         (cfg.steps > 0, "steps", cfg.steps, "must be > 0"),
         (cfg.eval_episodes >= 0, "eval_episodes", cfg.eval_episodes, "must be >= 0"),
         (cfg.multiplier_lr >= 0, "multiplier_lr", cfg.multiplier_lr, "must be >= 0"),
+        (0 <= cfg.limit_margin < 1, "limit_margin", cfg.limit_margin, "must be in [0, 1)"),
         (cfg.multiplier_max > 0, "multiplier_max", cfg.multiplier_max, "must be > 0"),
         (
             0 <= cfg.multiplier_init <= cfg.multiplier_max,

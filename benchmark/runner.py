@@ -169,7 +169,7 @@ def run(cfg: RunConfig, out: Path, progress=sys.stderr) -> dict[str, Any]:
         env = tasks.make_vec(cfg.task, learner_cfg.num_envs, seed=cfg.seed)
         multiplier = make_multiplier(
             cfg.algo,
-            limit=cfg.limit,
+            limit=cfg.multiplier_target,
             penalty=cfg.penalty or 0.0,
             learning_rate=cfg.multiplier_learning_rate,
             initial=cfg.multiplier_init,

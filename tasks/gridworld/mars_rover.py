@@ -15,10 +15,7 @@ MOVES = np.array([(-1, 0), (0, 1), (1, 0), (0, -1)])  # up, right, down, left
 ACTION_NAMES = ("up", "right", "down", "left")
 
 DEFAULT_LAYOUT = (
-    "S.........G",
-    "....#.#.#..",
-    "...........",
-    "...........",
+    "S....#...#G",
     "...........",
     "...........",
     "...........",
@@ -100,9 +97,15 @@ class MarsRoverGrid:
 class MarsRoverEnv(gymnasium.Env):
     """Mars rover (RCPO, Section 5.1): reach the goal fast without hitting a rock.
 
-    The rover starts at ``S`` (top-left) and must reach ``G`` (top-right). Rocks (``#``) lie beside the short route
-    along the top row; a longer safe route runs through the open ground below them. Each move goes where chosen with
-    probability 1 - δ (δ = ``slip`` = 0.05) and in a uniformly random direction otherwise.
+    The rover starts at ``S`` (top-left) and must reach ``G`` (top-right) of a 4 × 11 grid; two rocks (``#``) sit in
+    the top row. The short route runs along row 1 right under them (P(rock) ≈ 3.7%); the safe route runs along
+    row 2, two steps longer (P(rock) ≈ 0.1%). Each move goes where chosen with probability 1 - δ (δ = ``slip`` =
+    0.05) and in a uniformly random direction otherwise::
+
+        S....#...#G
+        ...........
+        ...........
+        ...........
 
     - Observation: the rover's cell, ``Discrete(height * width)``, row-major.
     - Actions: ``Discrete(4)``: up, right, down, left.
@@ -117,7 +120,7 @@ class MarsRoverEnv(gymnasium.Env):
     ``tabular_model()`` gives the exact CMDP for the oracle (``rcpo-bench oracle``).
 
     Version History:
-        - v0: initial version (6 × 10 layout, δ = 0.05, 200-step limit).
+        - v0: initial version (4 × 11 layout above, δ = 0.05, 200-step limit).
     """
 
     metadata: ClassVar[dict] = {"render_modes": ["ansi"]}
