@@ -1,4 +1,4 @@
-"""A2C with a penalty multiplier: RCPO's actor-critic learner (Tessler et al. 2019, Algorithm 1 on A2C, Section 5.1).
+"""A2C with a penalty multiplier: RCPO Advantage Actor Critic (Tessler et al. 2019, Algorithm 2; Section 5.1).
 
 The actor and critic share a torso and are trained on the penalised reward ``r̂ = r − λ·c`` (the guiding penalty)
 on the fast timescale; λ is updated on the slow timescale from the Monte-Carlo estimate of the original constraint
@@ -7,7 +7,6 @@ over the episodes finished in each update period. With n-step returns on ``N`` p
     G_t   = Σ_{k=t}^{t+n−1} γ^{k−t} r̂_k + γ^{n} V(s_{t+n})      (cut at termination; bootstrapped at truncation)
     A_t   = G_t − V(s_t)
     loss  = −E[log π(a_t|s_t) A_t] + c_v E[(G_t − V(s_t))²] − c_e E[H(π(·|s_t))]
-    c_e   = c_e⁰ + (c_e¹ − c_e⁰) · min(1, u / (f·U))             (annealed entropy bonus, update u = 0, …, U − 1)
     λ     ← clip(λ + η_λ (Ĵ_C − α), 0, λ_max)                   every ``period`` updates (`RCPOMultiplier`)
 
 With a frozen multiplier (``fixed``, ``unconstrained``) this is exactly the same loop.
@@ -36,12 +35,9 @@ class A2CConfig:
         n_steps: rollout length per update (the n of the n-step return).
         gamma: the critic's discount (the paper's γ = 0.99; the reported criterion may differ).
         lr: Adam step size of actor and critic.
-        lr_decay: decay the policy step size linearly to 0 over the budget (a Robbins-Monro schedule).
-        ent_coef: entropy bonus c_e (its initial value c_e⁰ when annealed).
-        ent_coef_final: anneal the entropy bonus linearly to this value c_e¹ over the first ``ent_anneal`` fraction f
-            of the budget, then hold it (explore widely while λ is still far from λ*, end near-deterministic);
-            None keeps ``ent_coef`` constant.
-        ent_anneal: the fraction f of the budget over which the entropy bonus is annealed.
+        lr_decay: decay the step size linearly to 0 over the budget (a Robbins-Monro schedule, as the paper's
+            convergence argument assumes); it damps the last iterate's oscillation around the constraint boundary.
+        ent_coef: entropy bonus c_e.
         vf_coef: value-loss weight c_v.
         max_grad_norm: gradient-norm clip.
         hidden: width of the shared torso.
@@ -57,8 +53,6 @@ class A2CConfig:
     lr: float = 3e-3
     lr_decay: bool = True
     ent_coef: float = 0.01
-    ent_coef_final: float | None = None
-    ent_anneal: float = 1.0
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
     hidden: int = 64
@@ -134,9 +128,6 @@ def train_a2c(
     for update in range(1, n_updates + 1):
         if cfg.lr_decay:
             optimizer.param_groups[0]["lr"] = cfg.lr * (1.0 - (update - 1) / n_updates)
-        ent_coef = cfg.ent_coef
-        if cfg.ent_coef_final is not None:
-            ent_coef += (cfg.ent_coef_final - cfg.ent_coef) * min(1.0, (update - 1) / (cfg.ent_anneal * n_updates))
         penalty = multiplier.value
 
         # ROLLOUT: n steps of every env, storing the penalised reward r − λ·c.
@@ -188,7 +179,7 @@ def train_a2c(
         policy_loss = -(dist.log_prob(act_buf.reshape(-1)) * advantage).mean()
         value_loss = (target - values).pow(2).mean()
         entropy = dist.entropy().mean()
-        loss = policy_loss + cfg.vf_coef * value_loss - ent_coef * entropy
+        loss = policy_loss + cfg.vf_coef * value_loss - cfg.ent_coef * entropy
         if not torch.isfinite(loss):
             raise NonFiniteError(f"non-finite loss {loss.item()} at update {update}")
         optimizer.zero_grad()

@@ -48,6 +48,7 @@ def _worker(algo: str, overrides: dict, out: str) -> dict:
         "seed": cfg.seed,
         "limit": cfg.limit,
         "wall_s": manifest["wall_s"],
+        "limit_margin": cfg.limit_margin,
         "dir": str(run_dir(Path(out), cfg)),
     }
 
@@ -111,6 +112,12 @@ def _label_order(label: str):
 def _figure(results: list[dict], path: Path) -> None:
     import matplotlib
 
+    import tasks
+    from benchmark import oracle
+
+    model = tasks.tabular_model(TASK)
+    optimum_multiplier = {a: oracle.solve_cmdp(model, a).multiplier for a in LIMITS}
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import pandas as pd
@@ -123,6 +130,10 @@ def _figure(results: list[dict], path: Path) -> None:
             axes[0, j].plot(m["env_steps"], m["multiplier"], lw=1, label=f"seed {r['seed']}")
             axes[1, j].plot(m["env_steps"], m["constraint_estimate"].rolling(10, min_periods=1).mean(), lw=1)
         axes[1, j].axhline(limit, color="k", ls="--", lw=1, label=f"limit α = {limit:g}")
+        if runs:
+            margin = runs[0]["limit_margin"]
+            axes[1, j].axhline(limit * (1 - margin), color="gray", ls=":", lw=1, label=f"RCPO target α(1 − {margin:g})")
+        axes[0, j].axhline(optimum_multiplier[limit], color="k", ls="--", lw=1, label="exact λ*")
         axes[0, j].set_title(f"RCPO, α = {limit:g}")
         axes[0, j].set_ylabel("multiplier λ")
         axes[1, j].set_ylabel("P(hit a rock), Monte-Carlo")
@@ -148,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--seeds", type=int, default=2)
     p.add_argument("--steps", type=int, default=None, help="budget per run (default: the task's)")
-    p.add_argument("--penalties", type=float, nargs="+", default=[0.1, 1.0, 10.0])
+    p.add_argument("--penalties", type=float, nargs="+", default=[0.03, 0.3, 3.0])
     args = p.parse_args(argv)
     runs_dir = args.runs or args.out / "runs"
     todo = plan(args.seeds, args.penalties, args.steps)
