@@ -20,7 +20,7 @@ help:
 # (Re)create the venv when it is missing or older than the lock; install uv with pip if absent.
 $(STAMP): pyproject.toml uv.lock
 	@command -v uv >/dev/null 2>&1 || python3 -m uv --version >/dev/null 2>&1 || python3 -m pip install --quiet uv || python3 -m pip install --quiet --user uv
-	$(UV) sync --frozen
+	$(UV) sync --frozen --extra ray
 	@touch $@
 
 setup: $(STAMP)

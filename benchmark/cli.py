@@ -133,6 +133,38 @@ def cmd_oracle(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    """Run a suite: skip complete runs, isolate failures, end with a summary (exit 1 if any run failed)."""
+    from benchmark.config import ConfigError
+    from benchmark.suite import load_suite
+
+    try:
+        suite = load_suite(args.suite)
+    except ConfigError as e:
+        return _fail(str(e))
+    if args.workers is not None and args.workers < 1:
+        return _fail(f"--workers {args.workers} must be >= 1")
+    from benchmark.executors import make_executor
+    from benchmark.sweep import run_sweep
+
+    try:
+        executor = make_executor(args.executor, args.workers, args.address)
+    except ImportError as e:
+        return _fail(str(e))
+    print(f"sweep {suite.name}: {len(suite.runs)} runs -> {args.out} ({args.executor} executor)", file=sys.stderr)
+    try:
+        result = run_sweep(suite, args.out, executor, retry_failed=args.retry_failed)
+    finally:
+        executor.shutdown(wait=True, cancel_futures=True)
+    print(
+        f"sweep {suite.name}: {result.done} done, {result.skipped} skipped (complete), {len(result.failed)} failed "
+        f"of {result.total} in {result.wall_s:.1f}s"
+    )
+    for directory, error in result.failed:
+        print(f"  failed: {directory}: {error}")
+    return RUN_FAILED if result.failed else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``rcpo-bench``."""
     p = _Parser(prog="rcpo-bench", description=__doc__.splitlines()[0])
@@ -146,6 +178,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a run or learner setting")
     r.add_argument("--out", type=Path, default=Path(os.environ.get("RCPO_OUT", "runs")))
     r.set_defaults(fn=cmd_run)
+    w = sub.add_parser("sweep", help="run a suite file (resumable; failed runs are isolated)")
+    w.add_argument("suite", type=Path)
+    w.add_argument("--workers", type=int, help="parallel runs (default: the number of cores)")
+    w.add_argument("--executor", choices=("local", "ray"), default="local")
+    w.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
+    w.add_argument("--retry-failed", action="store_true", help="run again the runs a previous sweep marked failed")
+    w.add_argument("--out", type=Path, default=Path(os.environ.get("RCPO_OUT", "runs")))
+    w.set_defaults(fn=cmd_sweep)
     o = sub.add_parser("oracle", help="exact CMDP solution of a tabular task")
     o.add_argument("task")
     o.add_argument("--limit", type=float)

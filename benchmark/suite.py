@@ -1,0 +1,128 @@
+"""Suite files: a reproduction as data (TOML), expanded into validated run configs before anything runs.
+
+A suite names tasks, algorithms with their sweep values, seeds, a budget and shared settings::
+
+    name = "gridworld-smoke"
+    tasks = ["GridWorld-MarsRover-v0"]
+    seeds = [0, 1, 2]            # or a count: seeds = 3
+    steps = 20_000               # the budget of every run (optional: the task's default)
+
+    [settings]                   # RunConfig / learner keys for every run (e.g. the evaluation protocol)
+    eval_episodes = 200
+
+    [task_settings."GridWorld-MarsRover-v0"]   # per-task keys, over [settings]
+    limit_margin = 0.3
+
+    [algorithms.rcpo]
+    limit = [0.01, 0.5]          # a list is swept: one run per value (several lists: their product)
+
+    [algorithms.fixed]
+    penalty = [0.03, 0.3, 3.0]
+
+    [algorithms.unconstrained]
+
+Every run is checked with `benchmark.config.resolve` while the suite is read, so an unknown task or key, or a value
+of the wrong type, is refused before any run starts, with the file, the key and the reason.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import tasks
+from baselines.multipliers import ALGORITHMS
+from benchmark.config import ConfigError, RunConfig, resolve
+
+TOP_LEVEL = {"name", "description", "tasks", "seeds", "steps", "settings", "task_settings", "algorithms"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Suite:
+    """A parsed suite: its name and the run configs it expands to (duplicates removed, order kept)."""
+
+    name: str
+    path: Path
+    runs: tuple[RunConfig, ...]
+
+
+def _seeds(value: Any, where: str) -> list[int]:
+    if isinstance(value, int) and not isinstance(value, bool) and value > 0:
+        return list(range(value))
+    if isinstance(value, list) and value and all(isinstance(s, int) and not isinstance(s, bool) for s in value):
+        return value
+    raise ConfigError(f"{where}: seeds={value!r} must be a positive count or a non-empty list of ints")
+
+
+def load_suite(path: Path | str) -> Suite:
+    """Read and expand a suite file.
+
+    Raises:
+        ConfigError: for a malformed file, an unknown key, task or algorithm, or a bad value; the message names the
+            file and the key.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"suite file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML: {e}") from None
+    unknown = sorted(set(data) - TOP_LEVEL)
+    if unknown:
+        raise ConfigError(f"{path}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(TOP_LEVEL))})")
+    for key in ("tasks", "algorithms"):
+        if key not in data:
+            raise ConfigError(f"{path}: missing key {key!r}")
+    tasks_ = data["tasks"]
+    if not (isinstance(tasks_, list) and tasks_ and all(isinstance(t, str) for t in tasks_)):
+        raise ConfigError(f"{path}: tasks={tasks_!r} must be a non-empty list of task ids")
+    seeds = _seeds(data.get("seeds", 1), str(path))
+    settings = data.get("settings", {})
+    task_settings = data.get("task_settings", {})
+    for key, table in (("settings", settings), ("task_settings", task_settings), ("algorithms", data["algorithms"])):
+        if not isinstance(table, dict):
+            raise ConfigError(f"{path}: {key} must be a table")
+    for task in task_settings:
+        if task not in tasks_:
+            raise ConfigError(f"{path}: task_settings.{task!r} names a task not in tasks")
+    for task in tasks_:
+        try:
+            tasks.get_spec(task)
+        except tasks.TaskError as e:
+            raise ConfigError(f"{path}: tasks: {e}") from None
+    for algo in data["algorithms"]:
+        if algo not in ALGORITHMS:
+            raise ConfigError(f"{path}: algorithms.{algo}: unknown algorithm (known: {', '.join(ALGORITHMS)})")
+    budget = {"steps": data["steps"]} if "steps" in data else {}
+
+    runs: list[RunConfig] = []
+    seen: set[str] = set()
+    for task in tasks_:
+        for algo, params in data["algorithms"].items():
+            where = f"{path}: algorithms.{algo}"
+            if not isinstance(params, dict):
+                raise ConfigError(f"{where} must be a table")
+            swept = {k: v for k, v in params.items() if isinstance(v, list)}
+            for key, values in swept.items():
+                if not values:
+                    raise ConfigError(f"{where}.{key} is an empty list")
+            fixed = {k: v for k, v in params.items() if k not in swept}
+            for combo in itertools.product(*swept.values()):
+                for seed in seeds:
+                    overrides = {
+                        **settings,
+                        **task_settings.get(task, {}),
+                        **budget,
+                        **fixed,
+                        **dict(zip(swept, combo, strict=True)),
+                        "seed": seed,
+                    }
+                    cfg = resolve(task, algo, overrides, source=where)
+                    if cfg.config_hash not in seen:
+                        seen.add(cfg.config_hash)
+                        runs.append(cfg)
+    return Suite(name=str(data.get("name", path.stem)), path=path, runs=tuple(runs))

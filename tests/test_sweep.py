@@ -1,0 +1,223 @@
+"""Sweeps: suite validation, resume after SIGKILL, failure isolation, serial = parallel, the Ray executor."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from benchmark.config import ConfigError
+from benchmark.executors import LocalExecutor, RemoteError, WorkerDied
+from benchmark.store import read_manifest, run_dir, write_json_atomic
+from benchmark.suite import load_suite
+from benchmark.sweep import Progress, plan, run_sweep
+
+TINY = """
+name = "tiny"
+tasks = ["GridWorld-MarsRover-v0"]
+seeds = {seeds}
+steps = 2048
+[settings]
+eval_episodes = 20
+[algorithms.rcpo]
+limit = [0.01, 0.5]
+{extra}
+"""
+
+
+def write_suite(tmp_path, seeds=2, extra="", name="suite.toml"):
+    path = tmp_path / name
+    path.write_text(TINY.format(seeds=seeds, extra=extra))
+    return path
+
+
+def cli(*args):
+    return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True, text=True)
+
+
+def quiet():
+    return Progress(total=0, stream=open(os.devnull, "w"))
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        ('[algorithms.fixed]\npenalty = [0.1, "big"]', "algorithms.fixed: penalty='big' has type str, expected float"),
+        ("[algorithms.rcpoo]", "algorithms.rcpoo: unknown algorithm"),
+        ("[algorithms.fixed]\npenaltee = [1.0]", "algorithms.fixed: unknown key 'penaltee'"),
+        ("budget = 3", "unknown key 'budget'"),
+        ('[task_settings."Nope-Task-v0"]\nlimit = 0.1', "task_settings.'Nope-Task-v0' names a task not in tasks"),
+    ],
+)
+def test_bad_suite_refused_before_any_run(tmp_path, extra, needle):
+    path = write_suite(tmp_path, extra=extra)
+    with pytest.raises(ConfigError, match=r"suite\.toml") as err:
+        load_suite(path)
+    assert needle in str(err.value)
+    res = cli("sweep", str(path), "--out", str(tmp_path / "runs"))
+    assert res.returncode == 2 and needle in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "runs").exists()
+
+
+def test_unknown_task_and_bad_toml(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(TINY.format(seeds=1, extra="").replace("GridWorld-MarsRover-v0", "GridWorld-Mars-v0"))
+    with pytest.raises(ConfigError, match=r"s\.toml: tasks: unknown task 'GridWorld-Mars-v0'"):
+        load_suite(path)
+    path.write_text("tasks = [")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_suite(path)
+
+
+def test_expansion_and_dedup(tmp_path):
+    suite = load_suite(write_suite(tmp_path, seeds=3, extra="[algorithms.fixed]\npenalty = [0.3, 0.3, 3]"))
+    labels = sorted((c.label, c.limit, c.seed) for c in suite.runs)
+    assert len(suite.runs) == 2 * 3 + 2 * 3  # rcpo × 2 limits × 3 seeds, fixed × {0.3, 3} × 3 seeds (0.3 once)
+    assert ("fixed-3", 0.01, 0) in labels and ("rcpo", 0.5, 2) in labels
+
+
+def test_plan_skips_complete_redoes_running_keeps_failed(tmp_path):
+    suite = load_suite(write_suite(tmp_path, seeds=2))
+    out = tmp_path / "runs"
+    states = ["complete", "running", "failed"]
+    for cfg, status in zip(suite.runs, states, strict=False):
+        write_json_atomic(
+            run_dir(out, cfg) / "manifest.json", {"config_hash": cfg.config_hash, "status": status, "error": "boom"}
+        )
+    todo, complete, failed = plan(suite, out)
+    assert complete == 1 and len(failed) == 1 and len(todo) == len(suite.runs) - 2
+    assert suite.runs[1] in todo  # the one left running by a killed sweep
+    todo, complete, failed = plan(suite, out, retry_failed=True)
+    assert len(todo) == len(suite.runs) - 1 and not failed
+
+
+def _ok(x):
+    return x * 2
+
+
+def _killed(_):
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def _raises(_):
+    raise ValueError("bad value 7")
+
+
+def test_local_executor_isolates_a_killed_worker():
+    ex = LocalExecutor(workers=2)
+    futures = [ex.submit(f, 3) for f in (_ok, _killed, _raises, _ok)]
+    assert futures[0].result() == 6 and futures[3].result() == 6
+    with pytest.raises(WorkerDied, match="killed by signal SIGKILL"):
+        futures[1].result()
+    with pytest.raises(RemoteError, match="ValueError: bad value 7"):
+        futures[2].result()
+    ex.shutdown()
+
+
+def test_failed_run_isolated_and_summarised(tmp_path):
+    path = write_suite(tmp_path, seeds=1, extra="[algorithms.fixed]\npenalty = 0.3\nlr = [3e-3, 1e30]")
+    res = cli("sweep", str(path), "--workers", "2", "--out", str(tmp_path / "runs"))
+    assert res.returncode == 1, res.stderr
+    assert "3 done, 0 skipped (complete), 1 failed of 4" in res.stdout
+    failed = [m for m in map(read_manifest, (tmp_path / "runs").glob("*/*/*")) if m["status"] == "failed"]
+    assert (
+        len(failed) == 1
+        and "NonFiniteError" in failed[0]["error"]
+        and failed[0]["config"]["learner_params"]["lr"] == 1e30
+    )
+    again = cli("sweep", str(path), "--workers", "2", "--out", str(tmp_path / "runs"))
+    assert "0 done, 3 skipped (complete), 1 failed of 4" in again.stdout  # not retried without --retry-failed
+
+
+def _contents(directory: Path):
+    metrics = pd.read_csv(directory / "metrics.csv").drop(columns="wall_s")
+    return metrics, (directory / "eval.csv").read_text(), np.load(directory / "policy.npy")
+
+
+def test_sigkill_halfway_then_resume_finishes_the_rest_exactly_once(tmp_path):
+    path = write_suite(tmp_path, seeds=3)  # 6 runs
+    out = tmp_path / "runs"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "benchmark", "sweep", str(path), "--workers", "2", "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.time() + 300
+    complete = 0
+    while time.time() < deadline and complete < 2:
+        time.sleep(0.5)
+        complete = sum(read_manifest(d)["status"] == "complete" for d in out.glob("*/*/*") if read_manifest(d))
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its workers, mid-run
+    proc.wait()
+    before = {d.name: read_manifest(d)["status"] for d in out.glob("*/*/*") if read_manifest(d)}
+    assert 2 <= list(before.values()).count("complete") < 6, before
+
+    res = cli("sweep", str(path), "--workers", "2", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    n_before = list(before.values()).count("complete")
+    assert f"{6 - n_before} done, {n_before} skipped (complete), 0 failed of 6" in res.stdout
+    dirs = sorted(out.glob("*/*/*"))
+    assert len(dirs) == 6 and len({d.name for d in dirs}) == 6  # each run exactly once
+    for d in dirs:
+        manifest = json.loads((d / "manifest.json").read_text())
+        assert manifest["status"] == "complete"
+        metrics, evals, policy = _contents(d)
+        assert len(metrics) == 1 and metrics["env_steps"].iloc[-1] == 2048
+        assert len(evals.splitlines()) == 21 and np.allclose(policy.sum(1), 1.0)
+
+
+def test_parallel_sweep_equals_serial(tmp_path):
+    path = write_suite(tmp_path, seeds=1)
+    serial = run_sweep(load_suite(path), tmp_path / "a", LocalExecutor(1), progress=quiet())
+    parallel = run_sweep(load_suite(path), tmp_path / "b", LocalExecutor(2), progress=quiet())
+    assert serial.done == parallel.done == 2 and not serial.failed and not parallel.failed
+    for d in (tmp_path / "a").glob("*/*/*"):
+        a, b = _contents(d), _contents(tmp_path / "b" / d.relative_to(tmp_path / "a"))
+        pd.testing.assert_frame_equal(a[0], b[0])
+        assert a[1] == b[1] and np.array_equal(a[2], b[2])
+
+
+def test_ray_executor_runs_the_same_suite(tmp_path):
+    pytest.importorskip("ray", reason="Ray is an optional extra: pip install 'rcpo-bench[ray]'")
+    from benchmark.executors import RayExecutor
+
+    path = write_suite(tmp_path, seeds=1)
+    ex = RayExecutor(workers=2)
+    try:
+        result = run_sweep(load_suite(path), tmp_path / "ray", ex, progress=quiet())
+    finally:
+        ex.shutdown()
+    assert result.done == 2 and not result.failed
+    local = run_sweep(load_suite(path), tmp_path / "local", LocalExecutor(2), progress=quiet())
+    assert local.done == 2
+    for d in (tmp_path / "local").glob("*/*/*"):
+        a, b = _contents(d), _contents(tmp_path / "ray" / d.relative_to(tmp_path / "local"))
+        pd.testing.assert_frame_equal(a[0], b[0])
+
+
+class _DeadWorkers:
+    """An executor whose every worker is killed before it writes anything."""
+
+    def submit(self, fn, *args):
+        import concurrent.futures as cf
+
+        future = cf.Future()
+        future.set_exception(WorkerDied("worker process killed by signal SIGKILL"))
+        return future
+
+
+def test_killed_worker_is_recorded_as_failed_by_the_sweep(tmp_path):
+    suite = load_suite(write_suite(tmp_path, seeds=1))
+    result = run_sweep(suite, tmp_path / "runs", _DeadWorkers(), progress=quiet())
+    assert result.done == 0 and len(result.failed) == 2
+    for cfg in suite.runs:
+        manifest = read_manifest(run_dir(tmp_path / "runs", cfg))
+        assert manifest["status"] == "failed" and "killed by signal SIGKILL" in manifest["error"]
+        assert manifest["config_hash"] == cfg.config_hash
