@@ -24,7 +24,7 @@ from baselines.constraints import episode_constraint
 from baselines.multipliers import make_multiplier
 from benchmark import oracle
 from benchmark.config import RunConfig
-from benchmark.store import CsvLog, environment_info, git_state, run_dir, write_json_atomic
+from benchmark.store import CsvLog, environment_info, git_state, run_dir, run_identity, write_json_atomic
 
 METRIC_COLUMNS = [
     "env_steps",
@@ -142,12 +142,7 @@ def run(cfg: RunConfig, out: Path, progress=sys.stderr) -> dict[str, Any]:
     directory.mkdir(parents=True, exist_ok=True)
     spec = tasks.get_spec(cfg.task)
     manifest: dict[str, Any] = {
-        "task": cfg.task,
-        "algo": cfg.algo,
-        "label": cfg.label,
-        "seed": cfg.seed,
-        "config": cfg.semantic(),
-        "config_hash": cfg.config_hash,
+        **run_identity(cfg),
         "constraint": spec.constraint,
         "limit": cfg.limit,
         "status": "running",

@@ -23,6 +23,18 @@ def run_dir(out: Path, cfg: RunConfig) -> Path:
     return Path(out) / cfg.task / cfg.label / f"{cfg.config_hash}-s{cfg.seed}"
 
 
+def run_identity(cfg: RunConfig) -> dict[str, Any]:
+    """The manifest keys that say which run a directory holds."""
+    return {
+        "task": cfg.task,
+        "algo": cfg.algo,
+        "label": cfg.label,
+        "seed": cfg.seed,
+        "config": cfg.semantic(),
+        "config_hash": cfg.config_hash,
+    }
+
+
 def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
     """Write JSON to a temporary file in the same folder, then rename it over ``path`` (never a half file)."""
     path.parent.mkdir(parents=True, exist_ok=True)

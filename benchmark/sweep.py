@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmark.config import RunConfig
-from benchmark.store import read_manifest, run_dir, write_json_atomic
+from benchmark.store import read_manifest, run_dir, run_identity, write_json_atomic
 from benchmark.suite import Suite
 
 
@@ -89,14 +89,7 @@ class Progress:
 def _mark_failed(cfg: RunConfig, out: Path, error: str) -> None:
     """Record a failure the worker could not record itself (it was killed, or died before writing)."""
     directory = run_dir(out, cfg)
-    manifest = read_manifest(directory) or {
-        "task": cfg.task,
-        "algo": cfg.algo,
-        "label": cfg.label,
-        "seed": cfg.seed,
-        "config": cfg.semantic(),
-        "config_hash": cfg.config_hash,
-    }
+    manifest = read_manifest(directory) or run_identity(cfg)
     if manifest.get("status") != "failed":
         manifest.update(status="failed", error=error)
         write_json_atomic(directory / "manifest.json", manifest)
