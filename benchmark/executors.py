@@ -1,10 +1,10 @@
 """Executors behind the `concurrent.futures.Executor` interface: a local one (default) and Ray (clusters).
 
-`LocalExecutor` runs every call in a fresh process (spawn start method) with at most ``workers`` at once, so a run
-that crashes the interpreter or is killed by the OS (the OOM killer, SIGKILL) fails alone: its future raises
-`WorkerDied` and the other runs go on. A shared process pool cannot promise that (one dead worker breaks the whole
-`ProcessPoolExecutor`). `RayExecutor` submits the same calls as Ray tasks, to a local Ray instance on loopback or
-to a running cluster (``address``).
+`LocalExecutor` runs calls in ``workers`` spawned processes, one call at a time each, so a run that crashes the
+interpreter or is killed by the OS (the OOM killer, SIGKILL) fails alone: its future raises `WorkerDied`, the worker
+is replaced, and the other runs go on. `concurrent.futures.ProcessPoolExecutor` cannot promise that (one dead worker
+breaks the whole pool and every pending future). `RayExecutor` submits the same calls as Ray tasks, to a local Ray
+instance on loopback or to a running cluster (``address``).
 """
 
 from __future__ import annotations
@@ -12,7 +12,9 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import os
+import queue
 import signal
+import threading
 
 
 class WorkerDied(RuntimeError):
@@ -23,13 +25,21 @@ class RemoteError(RuntimeError):
     """The call raised in its worker; the message is the remote exception's type and text."""
 
 
-def _child(conn, fn, args, kwargs) -> None:
-    try:
-        result = (True, fn(*args, **kwargs))
-    except BaseException as e:  # everything must reach the parent, as text
-        result = (False, f"{type(e).__name__}: {e}")
-    conn.send(result)
-    conn.close()
+def _serve(conn) -> None:
+    """Worker process loop: run calls from the pipe until the parent closes it (or dies)."""
+    while True:
+        try:
+            fn, args, kwargs = conn.recv()
+        except (EOFError, OSError):
+            return
+        try:
+            result = (True, fn(*args, **kwargs))
+        except BaseException as e:  # everything must reach the parent, as text
+            result = (False, f"{type(e).__name__}: {e}")
+        try:
+            conn.send(result)
+        except (BrokenPipeError, OSError):
+            return
 
 
 def _exit_reason(code: int | None) -> str:
@@ -41,8 +51,44 @@ def _exit_reason(code: int | None) -> str:
     return f"exited with code {code}"
 
 
+class _Worker:
+    """A long-lived spawned process that runs one call at a time (imports such as torch are paid once)."""
+
+    def __init__(self, ctx):
+        self.conn, child = ctx.Pipe(duplex=True)
+        self.process = ctx.Process(target=_serve, args=(child,), daemon=True)
+        self.process.start()
+        child.close()
+
+    def call(self, fn, args, kwargs):
+        try:
+            self.conn.send((fn, args, kwargs))
+            ok, value = self.conn.recv()
+        except (EOFError, OSError):
+            self.process.join()
+            raise WorkerDied(f"worker process {_exit_reason(self.process.exitcode)}") from None
+        if not ok:
+            raise RemoteError(value)
+        return value
+
+    @property
+    def alive(self) -> bool:
+        return self.process.is_alive()
+
+    def close(self) -> None:
+        self.conn.close()
+        self.process.join(timeout=5)
+        if self.process.is_alive():
+            self.process.kill()
+
+
 class LocalExecutor(cf.Executor):
-    """One fresh spawned process per call, ``workers`` at a time (default: the number of cores)."""
+    """``workers`` spawned processes (default: the number of cores), each running one call at a time.
+
+    A worker that dies mid-call (a crash, the OOM killer, SIGKILL) fails that call alone with `WorkerDied` and is
+    replaced by a fresh process; the other calls go on. Workers exit when the executor shuts down or the parent dies
+    (their pipe closes).
+    """
 
     def __init__(self, workers: int | None = None):
         """Create the executor; ``workers`` must be >= 1."""
@@ -52,31 +98,34 @@ class LocalExecutor(cf.Executor):
         self.workers = workers
         self._ctx = multiprocessing.get_context("spawn")
         self._slots = cf.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="rcpo-worker")
+        self._idle: queue.SimpleQueue = queue.SimpleQueue()
+        for _ in range(workers):
+            self._idle.put(None)  # started lazily, on first use
+        self._all: list[_Worker] = []
+        self._lock = threading.Lock()
 
     def submit(self, fn, /, *args, **kwargs) -> cf.Future:
-        """Run ``fn(*args, **kwargs)`` in its own process; ``fn`` must be importable (picklable)."""
-        return self._slots.submit(self._run_in_process, fn, args, kwargs)
+        """Run ``fn(*args, **kwargs)`` in a worker process; ``fn`` must be importable (picklable)."""
+        return self._slots.submit(self._call, fn, args, kwargs)
 
-    def _run_in_process(self, fn, args, kwargs):
-        receive, send = self._ctx.Pipe(duplex=False)
-        process = self._ctx.Process(target=_child, args=(send, fn, args, kwargs), daemon=True)
-        process.start()
-        send.close()  # so that recv() sees EOF when the child dies
+    def _call(self, fn, args, kwargs):
+        worker = self._idle.get()
+        if worker is None or not worker.alive:
+            worker = _Worker(self._ctx)
+            with self._lock:
+                self._all.append(worker)
         try:
-            ok, value = receive.recv()
-        except EOFError:
-            process.join()
-            raise WorkerDied(f"worker process {_exit_reason(process.exitcode)}") from None
+            return worker.call(fn, args, kwargs)
         finally:
-            receive.close()
-        process.join()
-        if not ok:
-            raise RemoteError(value)
-        return value
+            self._idle.put(worker if worker.alive else None)
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
-        """Stop accepting calls; with ``wait``, block until the running ones end."""
+        """Stop accepting calls; with ``wait``, block until the running ones end; then stop the workers."""
         self._slots.shutdown(wait=wait, cancel_futures=cancel_futures)
+        if wait:
+            with self._lock:
+                for worker in self._all:
+                    worker.close()
 
 
 class RayExecutor(cf.Executor):
