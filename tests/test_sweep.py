@@ -22,7 +22,7 @@ TINY = """
 name = "tiny"
 tasks = ["GridWorld-MarsRover-v0"]
 seeds = {seeds}
-steps = 2048
+steps = {steps}
 [settings]
 eval_episodes = 20
 [algorithms.rcpo]
@@ -31,9 +31,9 @@ limit = [0.01, 0.5]
 """
 
 
-def write_suite(tmp_path, seeds=2, extra="", name="suite.toml"):
+def write_suite(tmp_path, seeds=2, extra="", name="suite.toml", steps=2048):
     path = tmp_path / name
-    path.write_text(TINY.format(seeds=seeds, extra=extra))
+    path.write_text(TINY.format(seeds=seeds, extra=extra, steps=steps))
     return path
 
 
@@ -67,7 +67,7 @@ def test_bad_suite_refused_before_any_run(tmp_path, extra, needle):
 
 def test_unknown_task_and_bad_toml(tmp_path):
     path = tmp_path / "s.toml"
-    path.write_text(TINY.format(seeds=1, extra="").replace("GridWorld-MarsRover-v0", "GridWorld-Mars-v0"))
+    path.write_text(TINY.format(seeds=1, extra="", steps=2048).replace("GridWorld-MarsRover-v0", "GridWorld-Mars-v0"))
     with pytest.raises(ConfigError, match=r"s\.toml: tasks: unknown task 'GridWorld-Mars-v0'"):
         load_suite(path)
     path.write_text("tasks = [")
@@ -141,7 +141,7 @@ def _contents(directory: Path):
 
 
 def test_sigkill_halfway_then_resume_finishes_the_rest_exactly_once(tmp_path):
-    path = write_suite(tmp_path, seeds=3)  # 6 runs
+    path = write_suite(tmp_path, seeds=3, steps=51_200)  # 6 runs of ~1 s of training each, so the kill lands mid-sweep
     out = tmp_path / "runs"
     proc = subprocess.Popen(
         [sys.executable, "-m", "benchmark", "sweep", str(path), "--workers", "2", "--out", str(out)],
@@ -169,7 +169,7 @@ def test_sigkill_halfway_then_resume_finishes_the_rest_exactly_once(tmp_path):
         manifest = json.loads((d / "manifest.json").read_text())
         assert manifest["status"] == "complete"
         metrics, evals, policy = _contents(d)
-        assert len(metrics) == 1 and metrics["env_steps"].iloc[-1] == 2048
+        assert len(metrics) == 10 and metrics["env_steps"].iloc[-1] == 51_200
         assert len(evals.splitlines()) == 21 and np.allclose(policy.sum(1), 1.0)
 
 
