@@ -29,20 +29,20 @@ def _auc(steps: np.ndarray, values: np.ndarray) -> float:
     return float(np.trapezoid(values, steps) / (steps[-1] - steps[0]))
 
 
-def run_directories(root: Path) -> list[Path]:
-    """Every directory under ``root`` whose manifest says ``complete``, sorted."""
+def complete_runs(root: Path) -> list[tuple[Path, dict]]:
+    """``(directory, manifest)`` of every run under ``root`` whose manifest says ``complete``, sorted."""
     out = []
-    for manifest in sorted(Path(root).rglob("manifest.json")):
-        if json.loads(manifest.read_text()).get("status") == "complete":
-            out.append(manifest.parent)
+    for path in sorted(Path(root).rglob("manifest.json")):
+        manifest = json.loads(path.read_text())
+        if manifest.get("status") == "complete":
+            out.append((path.parent, manifest))
     return out
 
 
 def collect(root: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The summary (one row per complete run) and the long curves table of all runs under ``root``."""
     rows, curves = [], []
-    for directory in run_directories(root):
-        m = json.loads((directory / "manifest.json").read_text())
+    for directory, m in complete_runs(root):
         s = m.get("summary") or {}
         metrics = pd.read_csv(directory / "metrics.csv")
         steps = metrics["env_steps"].to_numpy(dtype=np.float64)

@@ -57,9 +57,9 @@ def cmd_run(args) -> int:
     import tasks
     from benchmark import oracle
 
-    if tasks.is_tabular(cfg.task):  # refuse an unreachable limit before training, not after
+    if tasks.is_tabular(cfg.task):  # refuse an unreachable limit before training; the run reuses this solve
         try:
-            oracle.solve_cmdp(tasks.tabular_model(cfg.task), cfg.limit)
+            oracle.reference(cfg.task, cfg.limit)
         except oracle.InfeasibleError as e:
             return _fail(f"{cfg.task}: limit {cfg.limit:g}: {e}")
     import torch

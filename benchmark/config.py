@@ -106,11 +106,6 @@ class RunConfig:
 _RUN_TYPES = {k: v for k, v in typing.get_type_hints(RunConfig).items() if k not in ("task", "algo", "learner_params")}
 
 
-def field_types(cls) -> dict[str, Any]:
-    """The resolved type annotation of every field of a config dataclass."""
-    return typing.get_type_hints(cls)
-
-
 def coerce(key: str, value: Any, field_type, source: str = "") -> Any:
     """Check ``value`` against a field type (an int is accepted for a float); raise `ConfigError` naming the key."""
     args = typing.get_args(field_type) if isinstance(field_type, types.UnionType) else (field_type,)
@@ -169,7 +164,7 @@ def resolve(task: str, algo: str, overrides: Mapping[str, Any] | None = None, so
     learner = merged.get("learner", spec.learner)
     if learner not in LEARNERS:
         raise ConfigError(f"{source}: unknown learner {learner!r} (known: {', '.join(LEARNERS)})")
-    learner_fields = field_types(LEARNERS[learner])
+    learner_fields = typing.get_type_hints(LEARNERS[learner])
     run_kwargs: dict[str, Any] = {"learner": learner}
     learner_params: dict[str, Any] = {}
     for key, value in spec.learner_params.items():

@@ -54,38 +54,38 @@ def _worker(algo: str, overrides: dict, out: str) -> dict:
 
 
 def _table(results: list[dict]) -> str:
-    import tasks
     from benchmark import oracle
     from benchmark.runner import load_policy
 
-    model = tasks.tabular_model(TASK)
-    uniform = oracle.evaluate_policy(model, model.uniform_policy())
-    free = oracle.solve_cmdp(model, None)
+    model = oracle.task_model(TASK)
+    ok = [r for r in results if "error" not in r]
+    # A policy's exact value does not depend on the limit: evaluate each final policy once.
+    values = {r["dir"]: oracle.evaluate_policy(model, load_policy(r["dir"])) for r in ok}
     lines = [f"# Mars rover (`{TASK}`): exact values of the final policies", ""]
     for limit in LIMITS:
-        best = oracle.solve_cmdp(model, limit)
-        denom = best.reward - uniform.reward
+        ref = oracle.reference(TASK, limit)
+        denom = ref["optimal_reward"] - ref["uniform_reward"]
         lines += [
             f"## α = {limit:g}",
             "",
-            f"Exact optimum J_R* = {best.reward:.4f} (J_C* = {best.cost:.4f}, λ* = {best.multiplier:.3f}); "
-            f"unconstrained optimum J_R = {free.reward:.4f} (J_C = {free.cost:.3f}); uniform random policy "
-            f"J_R = {uniform.reward:.4f}. Gap = (J_R* − J_R) / (J_R* − J_R(uniform)).",
+            f"Exact optimum J_R* = {ref['optimal_reward']:.4f} (J_C* = {ref['optimal_cost']:.4f}, "
+            f"λ* = {ref['optimal_multiplier']:.3f}); unconstrained optimum J_R = {ref['unconstrained_reward']:.4f} "
+            f"(J_C = {ref['unconstrained_cost']:.3f}); uniform random policy J_R = {ref['uniform_reward']:.4f}. "
+            "Gap = (J_R* − J_R) / (J_R* − J_R(uniform)).",
             "",
             "| method | seeds | exact J_R (mean ± sd) | exact J_C (mean ± sd) | feasible | gap to optimum |",
             "|---|---|---|---|---|---|",
         ]
         groups: dict[str, list] = {}
-        for r in results:
-            if "error" in r or (r["algo"] == "rcpo" and r["limit"] != limit):
-                continue
-            groups.setdefault(r["label"], []).append(oracle.evaluate_policy(model, load_policy(r["dir"])))
+        for r in ok:
+            if r["algo"] != "rcpo" or r["limit"] == limit:
+                groups.setdefault(r["label"], []).append(values[r["dir"]])
         for label in sorted(groups, key=_label_order):
             vals = groups[label]
             rew = np.array([v.reward for v in vals])
             cost = np.array([v.cost for v in vals])
             feas = int((cost <= limit).sum())
-            gap = (best.reward - rew) / denom
+            gap = (ref["optimal_reward"] - rew) / denom
             lines.append(
                 f"| {label} | {len(vals)} | {rew.mean():.4f} ± {rew.std():.4f} | {cost.mean():.4f} ± "
                 f"{cost.std():.4f} | {feas}/{len(vals)} | {100 * gap.mean():.1f}% |"
@@ -112,11 +112,9 @@ def _label_order(label: str):
 def _figure(results: list[dict], path: Path) -> None:
     import matplotlib
 
-    import tasks
     from benchmark import oracle
 
-    model = tasks.tabular_model(TASK)
-    optimum_multiplier = {a: oracle.solve_cmdp(model, a).multiplier for a in LIMITS}
+    optimum_multiplier = {a: oracle.reference(TASK, a)["optimal_multiplier"] for a in LIMITS}
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -18,6 +18,7 @@ most one state per active constraint, and the optimal multiplier λ* is the dual
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 import scipy.optimize
@@ -206,3 +207,34 @@ def value_iteration(model: TabularCMDP, tol: float = 1e-12, max_iter: int = 100_
         v = new
     policy = np.eye(model.n_actions)[q.argmax(1)]
     return float(model.mu @ v), policy
+
+
+@functools.lru_cache(maxsize=8)
+def task_model(task_id: str) -> TabularCMDP:
+    """The tabular model of a registered task (built once per process; `tasks.tabular_model` builds an env)."""
+    import tasks
+
+    return tasks.tabular_model(task_id)
+
+
+@functools.lru_cache(maxsize=32)
+def reference(task_id: str, limit: float) -> dict:
+    """The exact reference numbers of a tabular task at a limit, solved once per process (treat as read-only).
+
+    Raises:
+        InfeasibleError: when no policy satisfies ``J_C ≤ limit``.
+    """
+    model = task_model(task_id)
+    best = solve_cmdp(model, limit)
+    free = solve_cmdp(model, None)
+    uniform = evaluate_policy(model, model.uniform_policy())
+    return {
+        "criterion": best.criterion,
+        "optimal_reward": best.reward,
+        "optimal_cost": best.cost,
+        "optimal_multiplier": best.multiplier,
+        "unconstrained_reward": free.reward,
+        "unconstrained_cost": free.cost,
+        "uniform_reward": uniform.reward,
+        "uniform_cost": uniform.cost,
+    }

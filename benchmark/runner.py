@@ -7,7 +7,6 @@ at the end, atomically; ``complete`` is written last, after every other file, so
 from __future__ import annotations
 
 import datetime as dt
-import functools
 import sys
 import time
 import traceback
@@ -49,31 +48,13 @@ def _now() -> str:
     return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
 
 
-@functools.lru_cache(maxsize=32)
-def _oracle_numbers(task: str, limit: float) -> dict[str, Any]:
-    model = tasks.tabular_model(task)
-    best = oracle.solve_cmdp(model, limit)
-    free = oracle.solve_cmdp(model, None)
-    uniform = oracle.evaluate_policy(model, model.uniform_policy())
-    return {
-        "criterion": best.criterion,
-        "optimal_reward": best.reward,
-        "optimal_cost": best.cost,
-        "optimal_multiplier": best.multiplier,
-        "unconstrained_reward": free.reward,
-        "unconstrained_cost": free.cost,
-        "uniform_reward": uniform.reward,
-        "uniform_cost": uniform.cost,
-    }
-
-
 def exact_summary(task: str, limit: float, policy: np.ndarray) -> dict[str, Any]:
     """Exact J_R, J_C of a policy of a tabular task, the optimum, feasibility and the normalised gap.
 
     ``gap = (J_R* − J_R) / (J_R* − J_R(uniform))``: 0 at the constrained optimum, 1 at the uniform random policy.
     """
-    value = oracle.evaluate_policy(tasks.tabular_model(task), policy)
-    ref = _oracle_numbers(task, float(limit))
+    value = oracle.evaluate_policy(oracle.task_model(task), policy)
+    ref = oracle.reference(task, float(limit))
     denom = ref["optimal_reward"] - ref["uniform_reward"]
     return {
         "exact_reward": value.reward,
@@ -97,7 +78,8 @@ def evaluate_episodes(task: str, net: ActorCritic, cfg: RunConfig) -> list[dict[
     env = tasks.make_vec(task, n, seed=cfg.seed + EVAL_SEED_OFFSET)
     gen = torch.Generator().manual_seed(cfg.seed + EVAL_SEED_OFFSET)
     obs = torch.as_tensor(env.reset())
-    ret, cost, length = np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
+    gamma = A2CConfig(**cfg.learner_params).gamma
+    ret, cost, disc_cost, length = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
     running = np.ones(n, dtype=bool)
     while running.any():
         with torch.no_grad():
@@ -106,10 +88,19 @@ def evaluate_episodes(task: str, net: ActorCritic, cfg: RunConfig) -> list[dict[
         next_obs, r, c, terminated, truncated, _ = env.step(actions.numpy())
         ret += np.where(running, r, 0.0)
         cost += np.where(running, c, 0.0)
+        disc_cost += np.where(running, gamma**length * c, 0.0)
         length += running
         running &= ~(terminated | truncated)
         obs = torch.as_tensor(next_obs)
-    return [{"return": float(ret[i]), "cost": float(cost[i]), "length": int(length[i])} for i in range(n)]
+    return [
+        {
+            "return": float(ret[i]),
+            "cost": float(cost[i]),
+            "discounted_cost": float(disc_cost[i]),
+            "length": int(length[i]),
+        }
+        for i in range(n)
+    ]
 
 
 def _progress_printer(total_steps: int, stream) -> Callable[[dict], None]:
@@ -189,14 +180,22 @@ def run(cfg: RunConfig, out: Path, progress=sys.stderr) -> dict[str, Any]:
         episodes = evaluate_episodes(cfg.task, net, cfg)
         evals = CsvLog(directory / "eval.csv", list(EVAL_COLUMNS))
         for i, ep in enumerate(episodes):
-            evals.write({"env_steps": env_steps, "episode": i, **ep})
+            evals.write(
+                {
+                    "env_steps": env_steps,
+                    "episode": i,
+                    "return": ep["return"],
+                    "cost": ep["cost"],
+                    "length": ep["length"],
+                }
+            )
         evals.close()
         summary: dict[str, Any] = {"final_multiplier": multiplier.value}
         if episodes:
             c = episode_constraint(
                 spec.constraint,
                 [e["cost"] for e in episodes],
-                [float("nan")] * len(episodes),
+                [e["discounted_cost"] for e in episodes],
                 [e["length"] for e in episodes],
             )
             summary.update(

@@ -98,7 +98,7 @@ class CsvLog:
     def write(self, row: dict[str, Any]) -> None:
         """Append one row (columns beyond the first row's are an error)."""
         if self._writer is None:
-            cols = self.columns or list(row)
+            cols = list(self.columns or row)
             cols += [k for k in row if k not in cols]
             self._writer = csv.DictWriter(self._file, fieldnames=cols)
             self._writer.writeheader()

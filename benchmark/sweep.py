@@ -99,12 +99,13 @@ def plan(suite: Suite, out: Path, retry_failed: bool = False) -> tuple[list[RunC
     """Split the suite's runs into (to run, number already complete, failed ones not retried)."""
     todo, complete, failed = [], 0, []
     for cfg in suite.runs:
-        manifest = read_manifest(run_dir(out, cfg))
+        directory = run_dir(out, cfg)
+        manifest = read_manifest(directory)
         status = manifest.get("status") if manifest and manifest.get("config_hash") == cfg.config_hash else None
         if status == "complete":
             complete += 1
         elif status == "failed" and not retry_failed:
-            failed.append((str(run_dir(out, cfg)), manifest.get("error") or "failed"))
+            failed.append((str(directory), manifest.get("error") or "failed"))
         else:
             todo.append(cfg)
     return todo, complete, failed

@@ -35,13 +35,14 @@ class GymVecAdapter:
         """Step all copies; the per-step cost is ``info["cost"]`` (of the final step where an episode ended)."""
         obs, reward, terminated, truncated, info = self.env.step(np.asarray(actions))
         done = terminated | truncated
-        cost = np.asarray(info["cost"], dtype=np.float64) if "cost" in info else np.zeros(self.num_envs)
+        cost = np.zeros(self.num_envs)
         final_obs = np.array(obs, copy=True)
-        if done.any():
-            final_info = info.get("final_info", {})
-            mask = final_info.get("_cost", done)
-            cost = np.where(done & mask, np.asarray(final_info.get("cost", cost), dtype=np.float64), cost)
-            final_obs[done] = np.stack(list(np.asarray(info["final_obs"])[done]))
-        if "cost" not in info and not done.any():
-            raise KeyError("the task returned no info['cost']; every rcpo task must report its per-step cost")
+        try:
+            if not done.all():  # with SAME_STEP autoreset, info holds the live copies' step ...
+                cost = np.where(done, cost, np.asarray(info["cost"], dtype=np.float64))
+            if done.any():  # ... and final_info the step that ended an episode
+                cost = np.where(done, np.asarray(info["final_info"]["cost"], dtype=np.float64), cost)
+                final_obs[done] = np.stack(list(np.asarray(info["final_obs"])[done]))
+        except KeyError:
+            raise KeyError("the task returned no info['cost']; every rcpo task must report its per-step cost") from None
         return obs, np.asarray(reward, dtype=np.float64), cost, terminated, truncated, final_obs
