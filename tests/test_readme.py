@@ -18,6 +18,8 @@ def pace_task():
     text = (ROOT / "README.md").read_text()
     section = text[text.index("## Add a task") :]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    # Imported from tasks/__init__.py, the module runs while `tasks` is half-initialised: it must use tasks.registry.
+    assert "from tasks import" not in code
     sys.modules.setdefault("tasks.toy", types.ModuleType("tasks.toy"))
     module = types.ModuleType("tasks.toy.pace")
     sys.modules["tasks.toy.pace"] = module
