@@ -13,13 +13,14 @@ WORKERS ?= 2
 RCPO := $(PY) -m benchmark
 CI_RUNS := .cache/compare-ci
 
-.PHONY: help setup demo test lint format clean compare-ci reference reproduce-gridworld report-gridworld bench
+.PHONY: help setup demo test lint format clean compare-ci reference reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco bench
 
 help:
 	@echo "make demo   - set up, then RCPO vs fixed penalties vs the exact optimum on the Mars rover -> results/demo/"
 	@echo "make test   - set up, then lint and the test suite"
 	@echo "make lint   - ruff check and format check;  make format - apply ruff format"
 	@echo "make reproduce-gridworld - the paper's grid-world experiment (resumable) -> results/gridworld/"
+	@echo "make reproduce-mujoco [SUITE=lite|full] - the paper's robotics experiment (resumable) -> results/mujoco/"
 	@echo "make compare-ci - a small grid-world sweep compared with results/reference/ (part of make test)"
 	@echo "make reference  - regenerate results/reference/ (when a change is meant to alter results)"
 	@echo "make bench      - RCPO-PPO training vs env-only throughput on Hopper-Torque-v0 (ratio on the last line)"
@@ -62,6 +63,19 @@ reproduce-gridworld: $(STAMP)
 # Rebuild the committed grid-world report from its committed tables (no training).
 report-gridworld: $(STAMP)
 	$(RCPO) report results/gridworld
+
+# SUITE=lite (300k steps, 3 seeds: about 1.5 h on 2 cores) or SUITE=full (the paper's 1M steps, 5 seeds).
+SUITE ?= lite
+MUJOCO_SUITE = benchmark/suites/$(if $(filter full,$(SUITE)),mujoco,mujoco-$(SUITE)).toml
+reproduce-mujoco: $(STAMP)
+	@test -f $(MUJOCO_SUITE) || { echo "SUITE=$(SUITE): no $(MUJOCO_SUITE); use SUITE=lite or SUITE=full"; exit 2; }
+	$(RCPO) sweep $(MUJOCO_SUITE) --workers $(WORKERS) --out runs/mujoco-$(SUITE)
+	$(RCPO) report runs/mujoco-$(SUITE) --suite $(MUJOCO_SUITE) --out results/mujoco$(if $(filter full,$(SUITE)),-full,) \
+		--title "MuJoCo torque-constraint reproduction (RCPO, Section 5.2), suite $(SUITE)"
+
+# Rebuild the committed report from its tables (no runs needed).
+report-mujoco: $(STAMP)
+	$(RCPO) report results/mujoco
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -1,10 +1,11 @@
 """Aggregation: every complete run directory under a folder into a tidy ``summary.csv`` and a long ``curves.csv``.
 
 ``summary.csv`` has one row per run and scored limit. The final values are measured on the evaluation episodes of
-the final policy (``eval.csv``); for tabular tasks the exact values of the final policy (from the oracle) are columns
-as well, and feasibility uses them. A frozen multiplier (``fixed``, ``unconstrained``) never reads the limit, so its
-run is scored against every limit its task has in the result set (one row each); a learned multiplier's run is
-scored against its own limit only.
+the final policy (``eval.csv``): ``final_*`` of the stochastic policy (the one trained and constrained) and, for
+learners with a mean action (PPO), ``final_*_deterministic`` with that action (NaN otherwise). For tabular tasks
+the exact values of the final policy (from the oracle) are columns as well, and feasibility uses them. A frozen
+multiplier (``fixed``, ``unconstrained``) never reads the limit, so its run is scored against every limit its task
+has in the result set (one row each); a learned multiplier's run is scored against its own limit only.
 
 ``curves.csv`` has one row per (run, scored limit, curve point, metric). Each training curve is cut into
 `CURVE_POINTS` consecutive chunks of metrics rows; a point is the chunk's mean (NaN rows left out) at the chunk's
@@ -23,7 +24,8 @@ import tasks
 from baselines.multipliers import LEARNED
 
 SUMMARY_COLUMNS = [
-    "task", "label", "algo", "penalty", "limit", "seed", "final_return", "final_constraint", "exact_reward",
+    "task", "label", "algo", "penalty", "limit", "seed", "final_return", "final_constraint",
+    "final_return_deterministic", "final_constraint_deterministic", "exact_reward",
     "exact_cost", "gap", "feasible", "final_multiplier", "auc_return", "auc_constraint", "steps_to_feasible",
     "env_steps", "wall_s", "eval_episodes", "config_hash", "commit", "dirty",
 ]  # fmt: skip
@@ -121,7 +123,10 @@ def collect(root: Path, hashes: set[str] | None = None) -> tuple[pd.DataFrame, p
             rows.append({
                 "task": m["task"], "label": m["label"], "algo": m["algo"], "penalty": m["config"].get("penalty"),
                 "limit": limit, "seed": m["seed"], "final_return": s.get("eval_return", float("nan")),
-                "final_constraint": final_constraint, "exact_reward": exact_reward, "exact_cost": exact_cost,
+                "final_constraint": final_constraint,
+                "final_return_deterministic": s.get("eval_return_deterministic", float("nan")),
+                "final_constraint_deterministic": s.get("eval_constraint_deterministic", float("nan")),
+                "exact_reward": exact_reward, "exact_cost": exact_cost,
                 "gap": gap, "feasible": bool(np.isfinite(measured) and measured <= limit),
                 "final_multiplier": s.get("final_multiplier", float("nan")),
                 "auc_return": _auc(steps, metrics["ep_return"].to_numpy(dtype=np.float64)),

@@ -36,7 +36,10 @@ METRIC_COLUMNS = [
     "constraint_estimate",
     "episodes",
 ]
-EVAL_COLUMNS = ["env_steps", "episode", "return", "cost", "length"]
+EVAL_COLUMNS = ["env_steps", "episode", "return", "cost", "length", "policy"]
+# The stochastic policy is the one trained and constrained; learners with a mean action (PPO's Gaussian) are also
+# evaluated with it, as robotics papers report. Summary keys of the deterministic evaluation carry this suffix.
+DETERMINISTIC = "deterministic"
 POLICY_FILE = "policy.npy"  # π[s, a] of the final policy of a tabular task
 EVAL_SEED_OFFSET = 1_000_003  # evaluation episodes use their own random stream, never the training one
 
@@ -99,7 +102,11 @@ def evaluate_episodes(task: str, act: Callable[[np.ndarray], np.ndarray], cfg: R
 
 
 def _train(cfg: RunConfig, spec, multiplier, log):
-    """Train with the run's learner; return ``(act, save, final multiplier, gamma)`` of the final policy."""
+    """Train with the run's learner; return ``(policies, save, final multiplier, gamma)`` of the final policy.
+
+    ``policies`` maps ``stochastic`` (always) and ``deterministic`` (learners with a mean action) to
+    ``act(obs) -> actions``.
+    """
     learner_cfg = LEARNERS[cfg.learner](**cfg.learner_params)
     common = {"steps": cfg.steps, "seed": cfg.seed, "constraint": spec.constraint, "log": log}
     if cfg.learner == "ppo":
@@ -110,15 +117,19 @@ def _train(cfg: RunConfig, spec, multiplier, log):
         actor = runner.alg.get_policy()
         torch.manual_seed(cfg.seed + EVAL_SEED_OFFSET)  # the Gaussian's samples come from torch's global generator
 
-        @torch.no_grad()
-        def act(obs):
-            batch = TensorDict({"policy": torch.as_tensor(obs, dtype=torch.float32)}, batch_size=[len(obs)])
-            return actor(batch, stochastic_output=True).numpy()
+        def policy(stochastic: bool):
+            @torch.no_grad()
+            def act(obs):
+                batch = TensorDict({"policy": torch.as_tensor(obs, dtype=torch.float32)}, batch_size=[len(obs)])
+                return actor(batch, stochastic_output=stochastic).numpy()
+
+            return act
 
         def save(directory: Path) -> None:
             runner.save(str(directory / "model.pt"))
 
-        return act, save, runner.alg.multiplier.value, learner_cfg.gamma  # the runner holds a copy of the rule
+        policies = {"stochastic": policy(True), DETERMINISTIC: policy(False)}
+        return policies, save, runner.alg.multiplier.value, learner_cfg.gamma  # the runner holds a copy of the rule
     env = tasks.make_vec(cfg.task, learner_cfg.num_envs, seed=cfg.seed)
     net = train_a2c(env, multiplier, learner_cfg, trajectory_penalty=cfg.algo in TRAJECTORY_PENALTY, **common)
     gen = torch.Generator().manual_seed(cfg.seed + EVAL_SEED_OFFSET)
@@ -133,7 +144,7 @@ def _train(cfg: RunConfig, spec, multiplier, log):
         if tasks.is_tabular(cfg.task):
             np.save(directory / POLICY_FILE, net.action_probabilities())
 
-    return act, save, multiplier.value, learner_cfg.gamma
+    return {"stochastic": act}, save, multiplier.value, learner_cfg.gamma
 
 
 def _progress_printer(total_steps: int, stream) -> Callable[[dict], None]:
@@ -201,37 +212,32 @@ def run(cfg: RunConfig, out: Path, progress=sys.stderr) -> dict[str, Any]:
             if show is not None:
                 show(row)
 
-        act, save, final_multiplier, gamma = _train(cfg, spec, multiplier, log)
+        policies, save, final_multiplier, gamma = _train(cfg, spec, multiplier, log)
         metrics.close()
         env_steps = rows[-1]["env_steps"] if rows else 0
 
-        # EVALUATION: Monte-Carlo episodes of the final policy, and its exact value on tabular tasks.
-        episodes = evaluate_episodes(cfg.task, act, cfg, gamma)
-        evals = CsvLog(directory / "eval.csv", list(EVAL_COLUMNS))
-        for i, ep in enumerate(episodes):
-            evals.write(
-                {
-                    "env_steps": env_steps,
-                    "episode": i,
-                    "return": ep["return"],
-                    "cost": ep["cost"],
-                    "length": ep["length"],
-                }
-            )
-        evals.close()
+        # EVALUATION: Monte-Carlo episodes of the final policy (stochastic, and with the mean action where the
+        # learner has one), and its exact value on tabular tasks.
         summary: dict[str, Any] = {"final_multiplier": final_multiplier}
-        if episodes:
+        evals = CsvLog(directory / "eval.csv", list(EVAL_COLUMNS))
+        for name, act in policies.items():
+            episodes = evaluate_episodes(cfg.task, act, cfg, gamma)
+            for i, ep in enumerate(episodes):
+                evals.write({"env_steps": env_steps, "episode": i, **{k: ep[k] for k in EVAL_COLUMNS[2:5]},
+                             "policy": name})  # fmt: skip
+            if not episodes:
+                continue
             c = episode_constraint(
                 spec.constraint,
                 [e["cost"] for e in episodes],
                 [e["discounted_cost"] for e in episodes],
                 [e["length"] for e in episodes],
             )
-            summary.update(
-                eval_return=float(np.mean([e["return"] for e in episodes])),
-                eval_constraint=float(np.mean(c)),
-                eval_episodes=len(episodes),
-            )
+            suffix = "" if name == "stochastic" else f"_{name}"
+            summary[f"eval_return{suffix}"] = float(np.mean([e["return"] for e in episodes]))
+            summary[f"eval_constraint{suffix}"] = float(np.mean(c))
+            summary["eval_episodes"] = len(episodes)
+        evals.close()
         save(directory)
         if tasks.is_tabular(cfg.task):
             summary.update(exact_summary(cfg.task, cfg.limit, load_policy(directory)))

@@ -95,7 +95,8 @@ def test_run_writes_the_run_directory_and_is_deterministic(tmp_path):
         "episodes",
     ]
     evals = pd.read_csv(runs[0] / "eval.csv")
-    assert len(evals) == 50 and list(evals.columns) == ["env_steps", "episode", "return", "cost", "length"]
+    assert len(evals) == 50 and list(evals.columns) == ["env_steps", "episode", "return", "cost", "length", "policy"]
+    assert set(evals["policy"]) == {"stochastic"}  # A2C has no mean action
 
     second = cli(*args, "--out", str(tmp_path / "b"))
     assert second.returncode == 0, second.stderr

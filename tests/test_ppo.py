@@ -147,6 +147,10 @@ def test_short_training_run_per_task(task_id, tmp_path):
     # Random-ish Gaussian torques are far above α = 0.05: λ rises every iteration.
     assert (metrics["constraint_estimate"] > 0.05).all() and metrics["multiplier"].is_monotonic_increasing
     assert manifest["summary"]["eval_episodes"] == 2 and 0 <= manifest["summary"]["eval_constraint"] <= 1
+    # Both evaluations of the final policy: the stochastic one (constrained) and its mean action.
+    evals = pd.read_csv(next(tmp_path.rglob("eval.csv")))
+    assert list(evals["policy"]) == ["stochastic"] * 2 + ["deterministic"] * 2
+    assert 0 <= manifest["summary"]["eval_constraint_deterministic"] <= 1
     assert (tmp_path / next(tmp_path.rglob("model.pt")).relative_to(tmp_path)).stat().st_size > 0
 
 
@@ -165,3 +169,21 @@ def test_torque_cost_by_hand():
     assert info["cost"] == pytest.approx(1.5 / 17)
     with pytest.raises(ValueError, match="ctrl_cost_weight is fixed to 0"):
         tasks.make("Hopper-Torque-v0", ctrl_cost_weight=0.1)
+
+
+def test_deterministic_evaluation_is_the_mean_action():
+    from benchmark.config import resolve
+    from benchmark.runner import _train
+
+    cfg = resolve("Hopper-Torque-v0", "rcpo", {"steps": 384, "num_envs": 4, "eval_episodes": 1})
+    spec = __import__("tasks").get_spec(cfg.task)
+    multiplier = RCPOMultiplier(limit=cfg.limit, learning_rate=0.1)
+    policies, *_ = _train(cfg, spec, multiplier, log=lambda row: None)
+    obs = np.random.default_rng(0).normal(size=(5, 11))
+    det, sto = policies["deterministic"], policies["stochastic"]
+    np.testing.assert_array_equal(det(obs), det(obs))  # no sampling
+    assert not np.array_equal(sto(obs), sto(obs))
+    # The mean of the Gaussian rsl-rl samples from (init_std = 1, so samples sit far from it).
+    samples = np.stack([sto(obs) for _ in range(400)])
+    np.testing.assert_allclose(samples.mean(axis=0), det(obs), atol=0.25)
+    assert samples.std(axis=0).mean() > 0.5

@@ -109,3 +109,53 @@ def test_tables_mark_the_best_feasible_method(toy_dir):
     assert "✗" in md and "✓" in md
     tex = latex_tables(result)
     assert r"\textbf{rcpo}" in tex and r"\checkmark" in tex and r"$\times$" in tex and r"\toprule" in tex
+
+
+def robots_summary() -> pd.DataFrame:
+    """Two tasks, one limit each, with mean-action columns: fixed-1 fits task A only, fixed-10 task B only."""
+    frames = []
+    for task, limit, good, bad in (("Toy-A-v0", 0.4, "fixed-1", "fixed-10"), ("Toy-B-v0", 0.4, "fixed-10", "fixed-1")):
+        rows = summary_rows("rcpo", limit, [10.0, 10.2, 9.9], [0.35, 0.38, 0.36])
+        rows += summary_rows(good, limit, [11.0, 11.1, 10.9], [0.30, 0.31, 0.29])  # feasible, better than RCPO
+        rows += summary_rows(bad, limit, [2.0, 2.1, 1.9] if bad == "fixed-10" else [12.0, 12.1, 11.9],
+                             [0.05, 0.06, 0.05] if bad == "fixed-10" else [0.8, 0.82, 0.79])  # fmt: skip
+        frame = pd.DataFrame(rows, columns=SUMMARY_COLUMNS).assign(task=task)
+        frames.append(frame)
+    s = pd.concat(frames, ignore_index=True)
+    s["final_return_deterministic"] = s["final_return"] + 1.0
+    s["final_constraint_deterministic"] = s["final_constraint"] - 0.1
+    s["config_hash"] = s["task"] + s["config_hash"]
+    return s
+
+
+def test_mean_action_columns_and_claims_across_tasks(tmp_path):
+    d = tmp_path / "robots"
+    d.mkdir()
+    s = robots_summary()
+    write_csv(s, d / "summary.csv")
+    write_csv(toy_curves(s).assign(task=np.repeat(s["task"].to_numpy(), 8)), d / "curves.csv")
+    result = load(d)
+    rows = {r.label: r for r in method_rows(s[s["task"] == "Toy-A-v0"])}
+    assert rows["rcpo"].det_return == stats.bootstrap_mean_ci([11.0, 11.2, 10.9])
+    assert rows["fixed-10"].det_mark == "feasible" and rows["fixed-1"].det_mark == "feasible"
+    md = markdown_tables(result)
+    assert (
+        "| method | seeds | return (MC) [95% CI] | constraint (MC) [95% CI] | feasible seeds [95% CI] | feasible | "
+        "return, mean action [95% CI] | constraint, mean action [95% CI] | feasible, mean action |" in md
+    )
+    text = "\n".join(claims(result))
+    assert "5. *RCPO, with one setting, ends feasible on every task*: **supported**. Feasible (✓) on 2 of 2" in text
+    assert "6. *No single fixed penalty fits every task*" in text
+    assert "**supported**. fixed-1 fits Toy-A-v0; fixed-10 fits Toy-B-v0." in text
+    # Task A: the best feasible fixed penalty is fixed-1 (11.0), ahead of RCPO (10.03) by 0.967.
+    assert "Toy-A-v0: RCPO 10.03 [" in text and "vs fixed-1 11 [" in text and "difference -0.9667 [" in text
+    # A result set without the columns (older committed reports) has no mean-action columns.
+    assert "mean action" not in markdown_tables(load(toy_dir_from(tmp_path)))
+
+
+def toy_dir_from(tmp_path):
+    d = tmp_path / "old"
+    d.mkdir()
+    write_csv(toy_summary().drop(columns=["final_return_deterministic", "final_constraint_deterministic"]),
+              d / "summary.csv")  # fmt: skip
+    return d
