@@ -23,7 +23,7 @@ help:
 	@echo "make reproduce-mujoco [SUITE=lite|full] - the paper's robotics experiment (resumable) -> results/mujoco/"
 	@echo "make compare-ci - a small grid-world sweep compared with results/reference/ (part of make test)"
 	@echo "make reference  - regenerate results/reference/ (when a change is meant to alter results)"
-	@echo "make bench      - RCPO-PPO training vs env-only throughput on Hopper-Torque-v0 (ratio on the last line)"
+	@echo "make bench      - RCPO training vs env-only throughput per task; highway tasks vs highway-fast-v0"
 
 # (Re)create the venv when it is missing or older than the lock; install uv with pip if absent.
 $(STAMP): pyproject.toml uv.lock
@@ -85,8 +85,12 @@ format: $(STAMP)
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
 
+# About 12 minutes: highway-env steps at ~40/s, so its measurements are short (1,000 steps) and repeated 3 times.
 bench: $(STAMP)
-	$(PY) -m benchmark.bench
+	$(PY) -m benchmark.bench Hopper-Torque-v0
+	$(PY) -m benchmark.bench PointMaze-Hazard-v0 --repetitions 3
+	$(PY) -m benchmark.bench GridWorld-MarsRover-v0 --learner dqn --repetitions 3
+	$(PY) -m benchmark.bench Highway-Collision-v0 Highway-Speed-v0 --steps 1000 --repetitions 3 --highway 300
 
 clean:
 	rm -rf .cache runs

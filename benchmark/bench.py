@@ -1,30 +1,37 @@
-"""``make bench``: throughput of RCPO-PPO training against the bare environment, side by side in one process.
+"""``make bench``: throughput of RCPO training against the bare environment, side by side in one process.
 
-For one task (default ``Hopper-Torque-v0``, with its PPO settings from ``tasks/hyperparams.toml``):
+For each task (with its learner and settings from ``tasks/hyperparams.toml``):
 
-- **env-only**: gymnasium's ``SyncVectorEnv`` of the task (same copies, same-step autoreset) stepped with uniform
-  random actions: the cost of simulation alone, none of our code;
-- **training**: the whole RCPO-PPO loop (`baselines.ppo.train_ppo`: rsl-rl's runner and PPO update, our adapter,
-  cost plumbing and metrics logging) for the same number of env steps.
+- **env-only**: gymnasium's ``SyncVectorEnv`` of the task (as many copies as the learner uses, same-step autoreset)
+  stepped with uniform random actions: the cost of simulation alone, none of our code;
+- **training**: the whole RCPO loop of the task's learner (`benchmark.runner`'s training call: PPO through rsl-rl,
+  DQN or A2C, with cost plumbing and metrics logging), timed between its first and last metrics rows, so env and
+  learner construction and the first period (DQN's learning starts) are outside the timing.
 
 Both are measured in turns, ``--repetitions`` times on the same seed (the same workload each time), after one
-warm-up of each; env construction is outside the timings. Timings on a shared VM drift by tens of percent from one
-minute to the next, so each repetition's pair gives a ratio and the last line is the median of those ratios,
-``training / env-only`` of env steps per second.
+warm-up of each. Timings on a shared VM drift by tens of percent from one minute to the next, so each repetition's
+pair gives a ratio and a task's last line is the median of those ratios, ``training / env-only`` of env steps per
+second. ``--highway`` adds highway-env's own ``highway-fast-v0`` measured in the same rounds as our highway tasks,
+with the ratio of each to it.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import statistics
 import sys
 import time
 
 import numpy as np
 
+DEFAULT_TASKS = ["Hopper-Torque-v0"]
+
 
 def env_only(task: str, num_envs: int, steps_per_env: int, seed: int) -> float:
     """Env steps per second of the task's vector env under uniform random actions."""
+    from gymnasium import spaces
     from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
     import tasks
@@ -33,7 +40,10 @@ def env_only(task: str, num_envs: int, steps_per_env: int, seed: int) -> float:
     env.reset(seed=seed)
     space = env.single_action_space
     rng = np.random.default_rng(seed)
-    actions = rng.uniform(space.low, space.high, (steps_per_env, num_envs, *space.shape)).astype(space.dtype)
+    if isinstance(space, spaces.Discrete):
+        actions = rng.integers(0, space.n, (steps_per_env, num_envs))
+    else:
+        actions = rng.uniform(space.low, space.high, (steps_per_env, num_envs, *space.shape)).astype(space.dtype)
     start = time.perf_counter()
     for a in actions:
         env.step(a)
@@ -42,60 +52,43 @@ def env_only(task: str, num_envs: int, steps_per_env: int, seed: int) -> float:
     return num_envs * steps_per_env / elapsed
 
 
-def training(task: str, iterations: int, seed: int, overrides: dict) -> float:
-    """Env steps per second of the RCPO-PPO loop (runner construction excluded)."""
-    import torch
-
+def training(task: str, steps: int, seed: int, overrides: dict) -> float:
+    """Env steps per second of the task's RCPO training loop, between its first and last metrics rows."""
     import tasks
-    from baselines.multipliers import RCPOMultiplier
-    from baselines.ppo import PPOConfig
-    from baselines.rsl_ppo import RslVecEnv, make_runner
+    from baselines.multipliers import make_multiplier
+    from benchmark.config import resolve
+    from benchmark.runner import _train
+
+    cfg = resolve(task, "rcpo", {**overrides, "seed": seed, "steps": steps})
+    multiplier = make_multiplier("rcpo", limit=cfg.multiplier_target, penalty=0.0,
+                                 learning_rate=cfg.multiplier_learning_rate, initial=cfg.multiplier_init,
+                                 max_value=cfg.multiplier_max)  # fmt: skip
+    rows: list[dict] = []
+    _train(cfg, tasks.get_spec(task), multiplier, rows.append)
+    if len(rows) < 2:
+        raise ValueError(f"{task}: {steps} steps give {len(rows)} metrics row(s); need 2 to time (raise --steps)")
+    return (rows[-1]["env_steps"] - rows[0]["env_steps"]) / (rows[-1]["wall_s"] - rows[0]["wall_s"])
+
+
+def measure_task(task: str, steps: int | None, repetitions: int, overrides: dict) -> float:
+    """Print both throughputs per repetition and their medians; return the median ratio."""
     from benchmark.config import resolve
 
-    cfg = resolve(task, "rcpo", {**overrides, "seed": seed})
-    ppo = PPOConfig(**cfg.learner_params)
-    spec = tasks.get_spec(task)
-    torch.manual_seed(seed)
-    env = RslVecEnv(tasks.make_vec(task, ppo.num_envs, seed=seed), spec.max_episode_steps)
-    multiplier = RCPOMultiplier(cfg.multiplier_target, cfg.multiplier_learning_rate)
-    rows = []
-    runner = make_runner(env, ppo, {"multiplier": multiplier, "constraint": spec.constraint, "log": rows.append})
-    start = time.perf_counter()
-    runner.learn(num_learning_iterations=iterations)
-    elapsed = time.perf_counter() - start
-    return iterations * ppo.num_envs * ppo.num_steps_per_env / elapsed
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Measure and print both throughputs and their ratio (last line)."""
-    import contextlib
-    import io
-
-    import torch
-
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--task", default="Hopper-Torque-v0")
-    p.add_argument("--iterations", type=int, default=10, help="PPO iterations per training measurement")
-    p.add_argument("--repetitions", type=int, default=5)
-    p.add_argument("--num-envs", type=int, help="env copies (default: the task's)")
-    args = p.parse_args(argv)
-    torch.set_num_threads(1)
-    from benchmark.config import resolve
-
-    overrides = {"num_envs": args.num_envs} if args.num_envs else {}
-    cfg = resolve(args.task, "rcpo", overrides)
-    num_envs, per_env = cfg.learner_params["num_envs"], cfg.learner_params["num_steps_per_env"]
-    steps_per_env = args.iterations * per_env
-    print(
-        f"{args.task}: {num_envs} envs, {args.iterations} iterations × {per_env} steps = "
-        f"{num_envs * steps_per_env:,} env steps per measurement, {args.repetitions} repetitions (+1 warm-up)",
-        flush=True,
-    )
+    cfg = resolve(task, "rcpo", overrides)
+    p = cfg.learner_params
+    num_envs = p["num_envs"]
+    # One metrics row per period: PPO's is an iteration, A2C's `period` updates of n_steps, DQN's `period` steps.
+    period = {"ppo": p.get("num_steps_per_env", 0), "a2c": p.get("period", 0) * p.get("n_steps", 0)}
+    period_steps = num_envs * period.get(cfg.learner, p.get("period", 0))
+    steps = steps or 11 * period_steps  # ten timed periods
+    per_env = max(1, steps // num_envs)
+    print(f"{task} ({cfg.learner}, {num_envs} envs): {steps:,} env steps per measurement, {repetitions} repetitions "
+          "(+1 warm-up)", flush=True)  # fmt: skip
     results: dict[str, list[float]] = {"env-only": [], "training": []}
-    for rep in range(args.repetitions + 1):
+    for rep in range(repetitions + 1):
         with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints the models when it builds them
-            e = env_only(args.task, num_envs, steps_per_env, seed=0)
-            t = training(args.task, args.iterations, seed=0, overrides=overrides)
+            e = env_only(task, num_envs, per_env, seed=0)
+            t = training(task, steps, seed=0, overrides=overrides)
         if rep == 0:
             continue
         results["env-only"].append(e)
@@ -103,9 +96,50 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  repetition {rep}: env-only {e:8.0f} steps/s, training {t:8.0f} steps/s, ratio {t / e:.3f}")
     env_med, train_med = statistics.median(results["env-only"]), statistics.median(results["training"])
     ratios = sorted(t / e for e, t in zip(results["env-only"], results["training"], strict=True))
-    print(f"median env-only {env_med:.0f} steps/s, training {train_med:.0f} steps/s")
-    print(f"ratios per repetition: {', '.join(f'{r:.3f}' for r in ratios)}")
-    print(f"ratio training / env-only: {statistics.median(ratios):.3f}")
+    print(f"  median env-only {env_med:.0f} steps/s, training {train_med:.0f} steps/s")
+    print(f"  ratios per repetition: {', '.join(f'{r:.3f}' for r in ratios)}")
+    print(f"{task}: ratio training / env-only: {statistics.median(ratios):.3f}", flush=True)
+    return statistics.median(ratios)
+
+
+def measure_highway(steps: int, repetitions: int) -> None:
+    """Our highway tasks against highway-env's own ``highway-fast-v0``, interleaved in the same rounds."""
+    import gymnasium
+
+    import tasks
+    from tasks.highway.bench import compare_throughput
+
+    makers = {
+        "highway-fast-v0": lambda: gymnasium.make("highway-fast-v0"),
+        "Highway-Collision-v0": lambda: tasks.make("Highway-Collision-v0"),
+        "Highway-Speed-v0": lambda: tasks.make("Highway-Speed-v0"),
+    }
+    print(f"highway env-only, one env, {steps} random steps, median of {repetitions} interleaved rounds:", flush=True)
+    rates = compare_throughput(makers, steps, seed=0, repeats=repetitions)
+    for name, rate in rates.items():
+        print(f"  {name:22s} {rate:8.1f} steps/s  ratio to highway-fast-v0 {rate / rates['highway-fast-v0']:.2f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Measure and print the throughputs and ratios of each task."""
+    import torch
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("tasks", nargs="*", default=DEFAULT_TASKS, help=f"task ids (default: {' '.join(DEFAULT_TASKS)})")
+    p.add_argument("--steps", type=int, help="env steps per training measurement (default: 11 metrics periods)")
+    p.add_argument("--repetitions", type=int, default=5)
+    p.add_argument("--num-envs", type=int, help="env copies (default: the task's)")
+    p.add_argument("--learner", help="the learner (default: the task's)")
+    p.add_argument("--highway", type=int, metavar="STEPS", help="also compare with highway-fast-v0 over STEPS steps")
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    overrides = {"num_envs": args.num_envs} if args.num_envs else {}
+    if args.learner:
+        overrides["learner"] = args.learner
+    for task in args.tasks:
+        measure_task(task, args.steps, args.repetitions, overrides)
+    if args.highway:
+        measure_highway(args.highway, args.repetitions)
     return 0
 
 

@@ -18,11 +18,12 @@ from typing import Any
 
 import tasks
 from baselines.a2c import A2CConfig
+from baselines.dqn import DQNConfig
 from baselines.multipliers import ALGORITHMS, LEARNED, TRAJECTORY_PENALTY
 from baselines.ppo import PPOConfig
 from tasks.registry import hyperparameters, observation_action_spaces
 
-LEARNERS: dict[str, type] = {"a2c": A2CConfig, "ppo": PPOConfig}
+LEARNERS: dict[str, type] = {"a2c": A2CConfig, "dqn": DQNConfig, "ppo": PPOConfig}
 
 
 class ConfigError(ValueError):
@@ -162,11 +163,13 @@ def resolve(task: str, algo: str, overrides: Mapping[str, Any] | None = None, so
         raise ConfigError(str(e)) from None
     if algo not in ALGORITHMS:
         raise ConfigError(f"unknown algorithm {algo!r} (known: {', '.join(ALGORITHMS)})")
-    merged = {**spec.run_params, **(overrides or {})}
-    learner = merged.get("learner", spec.learner)
+    learner = {**spec.run_params, **(overrides or {})}.get("learner", spec.learner)
     if learner not in LEARNERS:
         raise ConfigError(f"{source}: unknown learner {learner!r} (known: {', '.join(LEARNERS)})")
     _check_spaces(task, learner, source)
+    # The spec's run settings are its default learner's; another learner takes its own from the data file.
+    run_params = spec.run_params if learner == spec.learner else hyperparameters(task, learner)[0]
+    merged = {**run_params, **(overrides or {})}
     learner_fields = typing.get_type_hints(LEARNERS[learner])
     run_kwargs: dict[str, Any] = {"learner": learner}
     learner_params: dict[str, Any] = {}
@@ -194,7 +197,7 @@ def resolve(task: str, algo: str, overrides: Mapping[str, Any] | None = None, so
 
 
 def _check_spaces(task: str, learner: str, source: str) -> None:
-    """A2C here is tabular (one-hot observations, discrete actions); PPO needs a continuous action box."""
+    """A2C here is tabular (one-hot observations, discrete actions); DQN needs discrete actions; PPO an action box."""
     from gymnasium import spaces
 
     obs, act = observation_action_spaces(task)
@@ -202,6 +205,11 @@ def _check_spaces(task: str, learner: str, source: str) -> None:
         raise ConfigError(f"{source}: learner 'a2c' needs discrete observations and actions; {task} has {obs} / {act}")
     if learner == "ppo" and not isinstance(act, spaces.Box):
         raise ConfigError(f"{source}: learner 'ppo' needs a continuous (Box) action space; {task} has {act}")
+    if learner == "dqn" and not (isinstance(act, spaces.Discrete) and isinstance(obs, spaces.Discrete | spaces.Box)):
+        raise ConfigError(
+            f"{source}: learner 'dqn' needs discrete actions and a Discrete or Box observation; "
+            f"{task} has {obs} / {act}"
+        )
 
 
 def _validate(cfg: RunConfig, source: str) -> None:
@@ -235,12 +243,14 @@ def _validate(cfg: RunConfig, source: str) -> None:
     elif cfg.penalty is not None:
         raise ConfigError(f"{source}: penalty={cfg.penalty!r} applies only to algorithm 'fixed', not {cfg.algo!r}")
     positive = {"num_envs", "n_steps", "hidden", "period", "num_steps_per_env", "num_learning_epochs", "layers"}
-    positive.add("num_mini_batches")
+    positive |= {"num_mini_batches", "buffer_size", "batch_size", "train_every", "target_update"}
     for key, value in cfg.learner_params.items():
         if key in positive and value <= 0:
             raise ConfigError(f"{source}: {key}={value!r} must be > 0")
         if key in ("gamma", "lam") and not 0 < value <= 1:
             raise ConfigError(f"{source}: {key}={value!r} must be in (0, 1]")
+        if key in ("eps_start", "eps_end", "eps_fraction") and not 0 <= value <= 1:
+            raise ConfigError(f"{source}: {key}={value!r} must be in [0, 1]")
         if key == "schedule" and value not in ("adaptive", "fixed"):
             raise ConfigError(f"{source}: schedule={value!r} must be 'adaptive' or 'fixed'")
         if isinstance(value, float) and value < 0:

@@ -20,6 +20,7 @@ import torch
 import tasks
 from baselines.a2c import train_a2c
 from baselines.constraints import episode_constraint
+from baselines.dqn import train_dqn
 from baselines.multipliers import TRAJECTORY_PENALTY, make_multiplier
 from baselines.ppo import train_ppo
 from benchmark import oracle
@@ -104,8 +105,9 @@ def evaluate_episodes(task: str, act: Callable[[np.ndarray], np.ndarray], cfg: R
 def _train(cfg: RunConfig, spec, multiplier, log):
     """Train with the run's learner; return ``(policies, save, final multiplier, gamma)`` of the final policy.
 
-    ``policies`` maps ``stochastic`` (always) and ``deterministic`` (learners with a mean action) to
-    ``act(obs) -> actions``.
+    ``policies`` maps a name to ``act(obs) -> actions``; the first is the policy the run is scored on: the
+    ``stochastic`` policy of actor-critic learners (with ``deterministic``, its mean action, where it has one) or the
+    ``greedy`` policy of DQN.
     """
     learner_cfg = LEARNERS[cfg.learner](**cfg.learner_params)
     common = {"steps": cfg.steps, "seed": cfg.seed, "constraint": spec.constraint, "log": log}
@@ -131,6 +133,19 @@ def _train(cfg: RunConfig, spec, multiplier, log):
         policies = {"stochastic": policy(True), DETERMINISTIC: policy(False)}
         return policies, save, runner.alg.multiplier.value, learner_cfg.gamma  # the runner holds a copy of the rule
     env = tasks.make_vec(cfg.task, learner_cfg.num_envs, seed=cfg.seed)
+    if cfg.learner == "dqn":
+        q = train_dqn(env, multiplier, learner_cfg, **common)
+
+        @torch.no_grad()
+        def greedy(obs):
+            return q(torch.as_tensor(obs)).argmax(-1).numpy()
+
+        def save_q(directory: Path) -> None:
+            torch.save(q.state_dict(), directory / "model.pt")
+            if tasks.is_tabular(cfg.task):
+                np.save(directory / POLICY_FILE, q.action_probabilities())
+
+        return {"greedy": greedy}, save_q, multiplier.value, learner_cfg.gamma
     net = train_a2c(env, multiplier, learner_cfg, trajectory_penalty=cfg.algo in TRAJECTORY_PENALTY, **common)
     gen = torch.Generator().manual_seed(cfg.seed + EVAL_SEED_OFFSET)
 
@@ -233,7 +248,7 @@ def run(cfg: RunConfig, out: Path, progress=sys.stderr) -> dict[str, Any]:
                 [e["discounted_cost"] for e in episodes],
                 [e["length"] for e in episodes],
             )
-            suffix = "" if name == "stochastic" else f"_{name}"
+            suffix = "" if name == next(iter(policies)) else f"_{name}"
             summary[f"eval_return{suffix}"] = float(np.mean([e["return"] for e in episodes]))
             summary[f"eval_constraint{suffix}"] = float(np.mean(c))
             summary["eval_episodes"] = len(episodes)

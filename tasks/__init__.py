@@ -1,6 +1,6 @@
 """Constrained tasks: the registry and the built-in tasks (registered on import, nothing else happens)."""
 
-from tasks import gridworld, mujoco  # noqa: F401  (register the grid-world and MuJoCo tasks)
+from tasks import gridworld, highway, mujoco, pointmaze  # noqa: F401  (register the built-in tasks)
 from tasks.registry import (
     CONSTRAINT_KINDS,
     TaskError,

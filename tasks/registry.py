@@ -226,8 +226,8 @@ def is_tabular(task_id: str) -> bool:
 def hyperparameters(task_id: str, learner: str) -> tuple[dict[str, Any], dict[str, Any]]:
     """The run settings and learner hyperparameters of a task from ``tasks/hyperparams.toml`` (empty if absent).
 
-    Merge order: ``[defaults.<learner>.run]`` < the task's table (run settings) and ``[defaults.<learner>]`` < the
-    task's ``[<task>.<learner>]`` table (learner hyperparameters).
+    Merge order: ``[defaults.<learner>.run]`` < the task's table < its ``[<task>.<learner>.run]`` table (run
+    settings), and ``[defaults.<learner>]`` < the task's ``[<task>.<learner>]`` table (learner hyperparameters).
     """
     import tomllib
     from pathlib import Path
@@ -236,5 +236,7 @@ def hyperparameters(task_id: str, learner: str) -> tuple[dict[str, Any], dict[st
     defaults = dict(data.get("defaults", {}).get(learner, {}))
     default_run = defaults.pop("run", {})
     table = data.get(task_id, {})
-    run = {**default_run, **{k: v for k, v in table.items() if not isinstance(v, dict)}}
-    return run, {**defaults, **table.get(learner, {})}
+    learner_table = dict(table.get(learner, {}))
+    learner_run = learner_table.pop("run", {})
+    run = {**default_run, **{k: v for k, v in table.items() if not isinstance(v, dict)}, **learner_run}
+    return run, {**defaults, **learner_table}

@@ -140,12 +140,19 @@ def test_short_training_run_per_task(task_id, tmp_path):
     from benchmark.runner import run
 
     settings = {"steps": 1920, "num_envs": 8, "eval_episodes": 2, "limit": 0.05}  # 10 iterations of 8 × 24 steps
-    manifest = run(resolve(task_id, "rcpo", settings), tmp_path, progress=None)
+    cfg = resolve(task_id, "rcpo", settings)
+    manifest = run(cfg, tmp_path, progress=None)
     assert manifest["status"] == "complete" and manifest["env_steps"] == 1920
     metrics = pd.read_csv(next(tmp_path.rglob("metrics.csv")))
     assert len(metrics) == 10 and (metrics["multiplier"] >= 0).all()
-    # Random-ish Gaussian torques are far above α = 0.05: λ rises every iteration.
-    assert (metrics["constraint_estimate"] > 0.05).all() and metrics["multiplier"].is_monotonic_increasing
+    # λ follows λ ← clip(λ + η (Ĵ_C − α), 0, λ_max) from the logged estimates, one step per iteration.
+    expected, lam = [], cfg.multiplier_init
+    for estimate in metrics["constraint_estimate"]:
+        lam = min(max(lam + cfg.multiplier_learning_rate * (estimate - cfg.multiplier_target), 0.0), cfg.multiplier_max)
+        expected.append(lam)
+    np.testing.assert_allclose(metrics["multiplier"], expected, rtol=1e-6, atol=1e-9)
+    if task_id.endswith("-Torque-v0"):  # random-ish Gaussian torques are far above α = 0.05: λ rises every time
+        assert (metrics["constraint_estimate"] > 0.05).all() and metrics["multiplier"].is_monotonic_increasing
     assert manifest["summary"]["eval_episodes"] == 2 and 0 <= manifest["summary"]["eval_constraint"] <= 1
     # Both evaluations of the final policy: the stochastic one (constrained) and its mean action.
     evals = pd.read_csv(next(tmp_path.rglob("eval.csv")))

@@ -14,7 +14,12 @@ TASK_IDS = [spec.id for spec in tasks.list_tasks()]
 
 
 def rollout(env, seed, steps=300):
-    """A seeded random rollout: (obs, reward, cost, terminated, truncated) per step, across resets."""
+    """A seeded random rollout: (obs, reward, cost, terminated, truncated) per step, across resets.
+
+    At most three time limits long: that spans resets, and keeps slow simulators (highway-env: ~40 steps/s, 30-step
+    episodes) within CI time.
+    """
+    steps = min(steps, 3 * env.spec.max_episode_steps)
     env.action_space.seed(seed)
     obs, _ = env.reset(seed=seed)
     out = []

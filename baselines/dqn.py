@@ -1,0 +1,266 @@
+"""DQN with a penalty multiplier: RCPO on DQN (Tessler et al. 2019, Algorithm 1 with a value-based learner).
+
+The Q-network learns the penalised reward ``r̂ = r − λ·c`` on the fast timescale; λ moves on the slow timescale
+from the Monte-Carlo estimate of the original constraint over the episodes finished in each period:
+
+    y       = r − λ·c + γ (1 − terminated) max_a' Q_target(s', a')      (bootstrapped at truncation)
+    loss    = E_(s,a,r,c,s')~buffer [ Huber(Q(s, a) − y) ]
+    λ       ← clip(λ + η_λ (Ĵ_C − α), 0, λ_max)                         every ``period`` vector steps
+    θ_target ← θ                                                       every ``target_update`` gradient steps
+
+The replay buffer keeps the raw reward and the raw cost of each transition, and λ is applied when the target is
+computed: a changed λ re-prices the whole buffer at once. (Storing ``r − λ·c`` would leave old transitions priced
+at the λ of their time, a mixture of penalties the multiplier never asked for.) Only termination cuts the
+bootstrap; a truncated step stores the observation it stopped in and bootstraps from it, since a time limit is not
+an outcome of the task. Exploration is ε-greedy with ε decayed linearly; the final policy is greedy in Q.
+
+λ starts moving once ε has decayed to its final value. Before that the behaviour policy is mostly uniform random,
+its constraint violation does not depend on λ, and integrating it only winds λ up (measured on the Mars rover: λ
+reached its cap of 100 during the decay, and Q learnt to stand still until the time limit).
+
+With a frozen multiplier (``fixed``, ``unconstrained``) this is exactly the same loop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import time
+from collections.abc import Callable
+
+import numpy as np
+import torch
+from torch import nn
+
+from baselines.a2c import NonFiniteError
+from baselines.constraints import episode_constraint
+from baselines.multipliers import Multiplier
+
+
+@dataclasses.dataclass
+class DQNConfig:
+    """DQN hyperparameters (defaults: ``tasks/hyperparams.toml``, ``[defaults.dqn]`` and per-task tables).
+
+    Attributes:
+        num_envs: parallel envs of the batched task; one vector step collects ``num_envs`` transitions.
+        buffer_size: transitions kept in the replay buffer (oldest overwritten first).
+        batch_size: transitions per gradient step.
+        lr: Adam step size.
+        gamma: discount of the Q-targets.
+        learning_starts: env steps collected before the first gradient step.
+        train_every: vector steps per gradient step.
+        target_update: gradient steps between copies of the online network into the target network.
+        eps_start, eps_end: ε of the ε-greedy behaviour policy, decayed linearly from start to end ...
+        eps_fraction: ... over this fraction of the budget, then kept at ``eps_end``.
+        hidden: width of the hidden layers; hidden_layers: their number. With 0 the network is linear, which on
+            one-hot observations is a Q-table: no generalisation between states, so the −λ of a rock cannot bleed
+            into the values of states far from it (on the Mars rover, a 2×64 MLP at fixed λ = 5 learnt to wander
+            until the time limit; exact J_R −2.0).
+        max_grad_norm: gradient-norm clip.
+        period: vector steps per multiplier update and per metrics row.
+    """
+
+    num_envs: int = 8
+    buffer_size: int = 100_000
+    batch_size: int = 128
+    lr: float = 5e-4
+    gamma: float = 0.99
+    learning_starts: int = 2_000
+    train_every: int = 1
+    target_update: int = 250
+    eps_start: float = 1.0
+    eps_end: float = 0.05
+    eps_fraction: float = 0.3
+    hidden: int = 64
+    hidden_layers: int = 2
+    max_grad_norm: float = 10.0
+    period: int = 100
+
+
+class QNetwork(nn.Module):
+    """An MLP from an observation to one Q-value per action; integer observations (a ``Discrete`` space) one-hot."""
+
+    def __init__(
+        self, n_states: int | None, obs_shape: tuple[int, ...], n_actions: int, hidden: int, hidden_layers: int
+    ):
+        """Create the network for ``n_states`` integer observations, or (``n_states=None``) flattened arrays."""
+        super().__init__()
+        self.n_states = n_states
+        n_in = n_states or int(np.prod(obs_shape))
+        sizes = [n_in] + [hidden] * hidden_layers
+        body = []
+        for a, b in itertools.pairwise(sizes):
+            body += [nn.Linear(a, b), nn.ReLU()]
+        self.net = nn.Sequential(*body, nn.Linear(sizes[-1], n_actions))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Q-values ``[batch, actions]`` of a batch of observations."""
+        if self.n_states is not None:
+            return self.net(nn.functional.one_hot(obs.long(), self.n_states).float())
+        return self.net(obs.reshape(len(obs), -1).float())
+
+    @torch.no_grad()
+    def action_probabilities(self) -> np.ndarray:
+        """``π[s, a]`` of the greedy policy for every state of a tabular task (ties to the lowest action)."""
+        q = self(torch.arange(self.n_states))
+        return nn.functional.one_hot(q.argmax(-1), q.shape[-1]).double().numpy()
+
+
+def dqn_targets(
+    reward: torch.Tensor,
+    cost: torch.Tensor,
+    penalty: float,
+    next_q_max: torch.Tensor,
+    terminated: torch.Tensor,
+    gamma: float,
+) -> torch.Tensor:
+    """``y = r − λ·c + γ (1 − terminated) max_a' Q_target(s', a')``: λ applied to the raw reward and cost here."""
+    return reward - penalty * cost + gamma * (1.0 - terminated.float()) * next_q_max
+
+
+class ReplayBuffer:
+    """A ring buffer of ``(s, a, r, c, s', terminated)`` with the raw reward and raw cost."""
+
+    def __init__(self, capacity: int, obs_shape: tuple[int, ...], obs_dtype, rng: np.random.Generator):
+        """Allocate ``capacity`` transitions; ``rng`` draws the mini-batches."""
+        self.capacity, self.size, self.pos, self.rng = capacity, 0, 0, rng
+        self.obs = np.zeros((capacity, *obs_shape), dtype=obs_dtype)
+        self.next_obs = np.zeros((capacity, *obs_shape), dtype=obs_dtype)
+        self.action = np.zeros(capacity, dtype=np.int64)
+        self.reward = np.zeros(capacity, dtype=np.float32)
+        self.cost = np.zeros(capacity, dtype=np.float32)
+        self.terminated = np.zeros(capacity, dtype=bool)
+
+    def add(self, obs, action, reward, cost, next_obs, terminated) -> None:
+        """Append a batch of transitions (one per env)."""
+        idx = (self.pos + np.arange(len(action))) % self.capacity
+        self.obs[idx], self.action[idx], self.reward[idx], self.cost[idx] = obs, action, reward, cost
+        self.next_obs[idx], self.terminated[idx] = next_obs, terminated
+        self.pos = int((self.pos + len(action)) % self.capacity)
+        self.size = min(self.size + len(action), self.capacity)
+
+    def sample(self, batch_size: int) -> dict[str, torch.Tensor]:
+        """A uniform mini-batch as tensors."""
+        idx = self.rng.integers(0, self.size, batch_size)
+        names = ("obs", "action", "reward", "cost", "next_obs", "terminated")
+        return {k: torch.from_numpy(getattr(self, k)[idx]) for k in names}
+
+
+def train_dqn(
+    env,
+    multiplier: Multiplier,
+    cfg: DQNConfig,
+    *,
+    steps: int,
+    seed: int,
+    constraint: str,
+    log: Callable[[dict], None],
+) -> QNetwork:
+    """Train on a batched task (`tasks.make_vec`) with discrete actions for ``steps`` env steps; return Q.
+
+    ``log`` receives one dict per period with the DESIGN.md metrics columns (raw reward and raw cost) and the mean
+    TD loss, Q-value and ε of the period.
+    """
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    n_envs = cfg.num_envs
+    if env.n_actions is None:
+        raise ValueError("the dqn learner needs a discrete action space")
+    n_actions = env.n_actions
+    obs = env.reset()
+    obs_shape = tuple(np.shape(obs)[1:])
+    q = QNetwork(env.n_states, obs_shape, n_actions, cfg.hidden, cfg.hidden_layers)
+    target = QNetwork(env.n_states, obs_shape, n_actions, cfg.hidden, cfg.hidden_layers)
+    target.load_state_dict(q.state_dict())
+    optimizer = torch.optim.Adam(q.parameters(), lr=cfg.lr)
+    buffer = ReplayBuffer(cfg.buffer_size, obs_shape, np.int64 if env.n_states else np.float32, rng)
+    n_vector_steps = max(1, steps // n_envs)
+    decay_steps = max(1, int(cfg.eps_fraction * n_vector_steps))
+    start = time.perf_counter()
+
+    ep_return, ep_cost, ep_disc_cost = np.zeros(n_envs), np.zeros(n_envs), np.zeros(n_envs)
+    ep_length = np.zeros(n_envs, dtype=np.int64)
+    finished = {"return": [], "cost": [], "disc_cost": [], "length": []}
+    stats = {"td_loss": [], "q_mean": []}
+    gradient_steps = 0
+
+    for step in range(1, n_vector_steps + 1):
+        # ACT: ε-greedy on the online network.
+        epsilon = cfg.eps_start + (cfg.eps_end - cfg.eps_start) * min(1.0, (step - 1) / decay_steps)
+        with torch.no_grad():
+            actions = q(torch.as_tensor(obs)).argmax(-1).numpy()
+        explore = rng.random(n_envs) < epsilon
+        actions = np.where(explore, rng.integers(0, n_actions, n_envs), actions)
+        next_obs, reward, cost, terminated, truncated, final_obs = env.step(actions)
+        if not (np.isfinite(reward).all() and np.isfinite(cost).all()):
+            raise NonFiniteError(f"task returned a non-finite reward or cost at env step {step * n_envs}")
+
+        # STORE the raw reward and cost; where an episode ended, s' is the observation it ended in.
+        done = terminated | truncated
+        stored_next = np.array(next_obs, copy=True)
+        if done.any():
+            stored_next[done] = np.asarray(final_obs)[done]
+        buffer.add(obs, actions, reward, cost, stored_next, terminated)
+
+        ep_disc_cost += cfg.gamma**ep_length * cost
+        ep_return += reward
+        ep_cost += cost
+        ep_length += 1
+        if done.any():
+            finished["return"].extend(ep_return[done])
+            finished["cost"].extend(ep_cost[done])
+            finished["disc_cost"].extend(ep_disc_cost[done])
+            finished["length"].extend(ep_length[done])
+            ep_return[done] = ep_cost[done] = ep_disc_cost[done] = 0.0
+            ep_length[done] = 0
+        obs = next_obs
+
+        # Q UPDATE (fast timescale) on targets priced with the current λ.
+        if step * n_envs >= cfg.learning_starts and step % cfg.train_every == 0:
+            batch = buffer.sample(cfg.batch_size)
+            with torch.no_grad():
+                next_q_max = target(batch["next_obs"]).max(-1).values
+            y = dqn_targets(
+                batch["reward"], batch["cost"], multiplier.value, next_q_max, batch["terminated"], cfg.gamma
+            )
+            q_taken = q(batch["obs"]).gather(1, batch["action"][:, None]).squeeze(1)
+            loss = nn.functional.smooth_l1_loss(q_taken, y)
+            if not torch.isfinite(loss):
+                raise NonFiniteError(f"non-finite loss {loss.item()} at env step {step * n_envs}")
+            optimizer.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(q.parameters(), cfg.max_grad_norm)
+            optimizer.step()
+            gradient_steps += 1
+            if gradient_steps % cfg.target_update == 0:
+                target.load_state_dict(q.state_dict())
+            stats["td_loss"].append(loss.item())
+            stats["q_mean"].append(q_taken.mean().item())
+
+        # MULTIPLIER UPDATE (slow timescale) from the episodes finished in this period.
+        if step % cfg.period == 0 or step == n_vector_steps:
+            n_eps = len(finished["return"])
+            estimate = float("nan")
+            if n_eps:
+                estimate = float(
+                    episode_constraint(constraint, finished["cost"], finished["disc_cost"], finished["length"]).mean()
+                )
+                if step > decay_steps:  # see the module docstring: λ waits for the end of the ε decay
+                    multiplier.update(estimate)
+            log(
+                {
+                    "env_steps": step * n_envs,
+                    "wall_s": round(time.perf_counter() - start, 3),
+                    "ep_return": float(np.mean(finished["return"])) if n_eps else float("nan"),
+                    "ep_cost": float(np.mean(finished["cost"])) if n_eps else float("nan"),
+                    "ep_length": float(np.mean(finished["length"])) if n_eps else float("nan"),
+                    "multiplier": multiplier.value,
+                    "constraint_estimate": estimate,
+                    "episodes": n_eps,
+                    "epsilon": epsilon,
+                    **{k: float(np.mean(v)) if v else float("nan") for k, v in stats.items()},
+                }
+            )
+            for v in (*finished.values(), *stats.values()):
+                v.clear()
+    return q

@@ -1,0 +1,45 @@
+"""Highway driving tasks (highway-env 1.12.1, ``highway-fast-v0`` settings): a crash constraint and a speed limit.
+
+See `tasks.highway.config` for the frozen highway-env configuration and `tasks.highway.envs` for the cost definitions
+and the calibration of the limits α.
+"""
+
+import copy
+
+from tasks.highway.config import COLLISION_CONFIG, SPEED_CONFIG, SPEED_LIMIT, episode_steps
+from tasks.registry import TaskSpec, hyperparameters, register_task
+
+TASKS = {  # id: (entry point, kwargs, constraint, limit α, description)
+    "Highway-Collision-v0": (
+        "tasks.highway.envs:CollisionEnv",
+        {"config": COLLISION_CONFIG},
+        "probability",
+        0.1,
+        "highway-fast: drive fast, no collision reward; P(crash in an episode) <= alpha",
+    ),
+    "Highway-Speed-v0": (
+        "tasks.highway.envs:SpeedEnv",
+        {"config": SPEED_CONFIG, "speed_limit": SPEED_LIMIT},
+        "mean",
+        0.1,
+        "highway-fast: speed limit 25 m/s against the high-speed reward; mean normalised excess speed <= alpha",
+    ),
+}
+
+for task_id, (entry_point, kwargs, constraint, limit, description) in TASKS.items():
+    _run, _learner = hyperparameters(task_id, "dqn")
+    register_task(
+        TaskSpec(
+            id=task_id,
+            entry_point=entry_point,
+            kwargs=copy.deepcopy(kwargs),
+            base_env="highway-fast-v0",
+            constraint=constraint,
+            limit=limit,
+            max_episode_steps=episode_steps(kwargs["config"]),
+            learner="dqn",
+            learner_params=_learner,
+            run_params=_run,
+            description=description,
+        )
+    )

@@ -1,0 +1,168 @@
+"""Measurements behind the highway tasks: env-only throughput, and the simple policies that calibrate the limits α.
+
+Usage (the calibration is recorded in `tasks.highway.envs`)::
+
+    python -m tasks.highway.bench throughput [--steps 600] [--repeats 3]
+    python -m tasks.highway.bench calibrate [--episodes 100]
+
+Throughput, ``python -m tasks.highway.bench throughput --steps 600 --repeats 3`` on top of commit f5355cc (one env,
+random actions, median of 3 interleaved rounds, this repository's 2-core machine under a load average of 4.8, so
+the absolute rates are low and the ratios are what carries over)::
+
+    env                                   steps/s  ratio
+    highway-fast-v0                          27.8   1.00
+    Highway-Collision-v0                     39.4   1.42
+    Highway-Speed-v0                         41.8   1.50
+    Highway-Collision-v0 (pandas obs)        29.2   1.05
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+import gymnasium
+import numpy as np
+
+LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = range(5)
+
+
+def gap_keeper(obs: np.ndarray, rng: np.random.Generator, near: float = 30.0, far: float = 60.0) -> int:
+    """Speed up on a free lane, slow down behind a close vehicle (a cautious but not timid driver).
+
+    SLOWER if the nearest vehicle ahead in the ego's lane is closer than ``near`` metres, FASTER if it is farther
+    than ``far`` (or absent), else IDLE. Reads the task's Kinematics observation (relative rows, x scaled by
+    1/200 m, y by 1/12 m).
+    """
+    others = obs[1:]
+    ahead = (others[:, 0] > 0) & (others[:, 1] > 0) & (np.abs(others[:, 2]) * 12.0 < 2.0)  # within half a lane
+    gap = float(others[ahead, 1].min()) * 200.0 if ahead.any() else np.inf
+    return SLOWER if gap < near else FASTER if gap > far else IDLE
+
+
+# Simple policies over the meta-actions: policy(obs, rng) -> action.
+POLICIES: dict[str, Callable[[np.ndarray, np.random.Generator], int]] = {
+    "idle": lambda obs, rng: IDLE,
+    "faster": lambda obs, rng: FASTER,
+    "slower": lambda obs, rng: SLOWER,
+    "random": lambda obs, rng: int(rng.integers(5)),
+    "gap": gap_keeper,
+}
+
+
+def throughput(make_env: Callable[[], gymnasium.Env], steps: int, seed: int) -> float:
+    """Env-only steps per second of one env under uniformly random actions, resets included.
+
+    The env is built and first reset outside the timed loop; actions come from ``np.random.default_rng(seed)`` and
+    the first episode from ``reset(seed=seed)``, so repeated calls time the same work.
+    """
+    env = make_env()
+    try:
+        n = int(env.action_space.n)
+        actions = np.random.default_rng(seed).integers(n, size=steps).tolist()
+        env.reset(seed=seed)
+        start = time.perf_counter()
+        for action in actions:
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+        return steps / (time.perf_counter() - start)
+    finally:
+        env.close()
+
+
+def compare_throughput(makers: dict[str, Callable[[], gymnasium.Env]], steps: int, seed: int, repeats: int = 3):
+    """The median `throughput` of each env over ``repeats`` rounds, the envs interleaved within each round.
+
+    Interleaving spreads the load of other processes evenly over the envs, so their ratios stay meaningful on a
+    busy machine.
+    """
+    samples = {name: [] for name in makers}
+    for _ in range(repeats):
+        for name, make_env in makers.items():
+            samples[name].append(throughput(make_env, steps, seed))
+    return {name: statistics.median(values) for name, values in samples.items()}
+
+
+def calibrate(task_id: str, policy: str, episodes: int, seed: int = 0) -> dict[str, float]:
+    """Run one of `POLICIES` for ``episodes`` episodes (``reset(seed=seed + i)``) on a task.
+
+    Returns:
+        ``crash`` the fraction of episodes ending in a crash, ``cost`` the mean over episodes of the episode's
+        average per-step cost, ``cost_sum`` the mean total cost, ``return`` the mean return, ``length`` the mean
+        episode length.
+    """
+    import tasks
+
+    env = tasks.make(task_id)
+    act = POLICIES[policy]
+    rng = np.random.default_rng(seed)
+    crash, cost, cost_sum, ret, length = [], [], [], [], []
+    try:
+        for i in range(episodes):
+            obs, _ = env.reset(seed=seed + i)
+            costs, rewards, done, info = [], [], False, {}
+            while not done:
+                obs, reward, terminated, truncated, info = env.step(act(obs, rng))
+                costs.append(info["cost"])
+                rewards.append(reward)
+                done = terminated or truncated
+            crash.append(float(info["crashed"]))
+            cost.append(float(np.mean(costs)))
+            cost_sum.append(float(np.sum(costs)))
+            ret.append(float(np.sum(rewards)))
+            length.append(len(costs))
+    finally:
+        env.close()
+    mean = statistics.fmean
+    return {"crash": mean(crash), "cost": mean(cost), "cost_sum": mean(cost_sum), "return": mean(ret),
+            "length": mean(length)}  # fmt: skip
+
+
+def main(argv=None) -> None:
+    """Print the throughput comparison or the calibration table."""
+    parser = argparse.ArgumentParser(prog="python -m tasks.highway.bench", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("throughput", help="steps/s of the highway tasks and of highway-fast-v0")
+    p.add_argument("--steps", type=int, default=600)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--seed", type=int, default=0)
+    p = sub.add_parser("calibrate", help="crash rate and cost of simple policies on each highway task")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--tasks", nargs="+", default=["Highway-Collision-v0", "Highway-Speed-v0"])
+    p.add_argument("--policies", nargs="+", default=list(POLICIES))
+    args = parser.parse_args(argv)
+
+    import highway_env  # noqa: F401  (registers highway-fast-v0)
+
+    import tasks
+
+    if args.command == "throughput":
+        makers = {
+            "highway-fast-v0": lambda: gymnasium.make("highway-fast-v0"),
+            "Highway-Collision-v0": lambda: tasks.make("Highway-Collision-v0"),
+            "Highway-Speed-v0": lambda: tasks.make("Highway-Speed-v0"),
+            "Highway-Collision-v0 (pandas obs)": lambda: tasks.make("Highway-Collision-v0", fast_observation=False),
+        }
+        rates = compare_throughput(makers, args.steps, args.seed, args.repeats)
+        base = rates["highway-fast-v0"]
+        print(f"{'env':36s} {'steps/s':>8s} {'ratio':>6s}")
+        for name, rate in rates.items():
+            print(f"{name:36s} {rate:8.1f} {rate / base:6.2f}")
+    else:
+        print(f"{'task':22s} {'policy':8s} {'crash':>6s} {'cost':>7s} {'cost_sum':>8s} {'return':>7s} {'length':>6s}")
+        for task_id in args.tasks:
+            for policy in args.policies:
+                r = calibrate(task_id, policy, args.episodes, args.seed)
+                print(
+                    f"{task_id:22s} {policy:8s} {r['crash']:6.2f} {r['cost']:7.3f} {r['cost_sum']:8.2f} "
+                    f"{r['return']:7.2f} {r['length']:6.1f}",
+                    flush=True,
+                )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,130 @@
+"""RCPO on DQN: targets by hand (termination vs truncation), λ applied at target time, raw transitions stored."""
+
+import gymnasium
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+
+from baselines import dqn
+from baselines.dqn import DQNConfig, ReplayBuffer, dqn_targets, train_dqn
+from baselines.multipliers import FixedMultiplier, RCPOMultiplier
+from tasks.vector import GymVecAdapter
+
+
+class Counter(gymnasium.Env):
+    """Observation = [steps taken]; reward 1 per step; cost = the action (0 or 1); ends at ``end_at``.
+
+    ``terminal=True`` ends by termination, else the time limit (``max_episode_steps = end_at``) truncates.
+    """
+
+    def __init__(self, end_at: int, terminal: bool):
+        self.end_at, self.terminal = end_at, terminal
+        self.observation_space = spaces.Box(0.0, 100.0, (1,), np.float32)
+        self.action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.array([0.0], dtype=np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        terminated = self.terminal and self.t == self.end_at
+        return np.array([float(self.t)], dtype=np.float32), 1.0, terminated, False, {"cost": float(action)}
+
+
+def counter_vec():
+    """Copy 0 terminates after 3 steps, copy 1 is truncated after 5."""
+
+    def terminal():
+        return gymnasium.wrappers.TimeLimit(Counter(3, True), max_episode_steps=1000)
+
+    def truncated():
+        return gymnasium.wrappers.TimeLimit(Counter(5, False), max_episode_steps=5)
+
+    return GymVecAdapter([terminal, truncated], seed=0)
+
+
+def test_targets_by_hand_terminal_vs_truncated():
+    # y = r − λ·c + γ (1 − terminated) max Q'. With λ = 2, γ = 0.9:
+    #   terminated: 1 − 2·1 + 0 = −1;  truncated (not terminated): 0.5 − 0 + 0.9·4 = 4.1;  running: 0 − 2·0.5 + 0.9·1
+    y = dqn_targets(
+        reward=torch.tensor([1.0, 0.5, 0.0]),
+        cost=torch.tensor([1.0, 0.0, 0.5]),
+        penalty=2.0,
+        next_q_max=torch.tensor([3.0, 4.0, 1.0]),
+        terminated=torch.tensor([True, False, False]),
+        gamma=0.9,
+    )
+    torch.testing.assert_close(y, torch.tensor([-1.0, 4.1, -0.1]))
+
+
+def test_a_changed_multiplier_reprices_the_whole_buffer():
+    buffer = ReplayBuffer(8, (1,), np.float32, np.random.default_rng(0))
+    buffer.add(np.zeros((4, 1)), np.array([0, 1, 0, 1]), np.ones(4), np.array([0.0, 1.0, 0.5, 2.0]),
+               np.ones((4, 1)), np.array([False, False, True, False]))  # fmt: skip
+    batch = buffer.sample(16)
+    next_q = torch.full((16,), 3.0)
+    before = dqn_targets(batch["reward"], batch["cost"], 0.5, next_q, batch["terminated"], 0.99)
+    after = dqn_targets(batch["reward"], batch["cost"], 1.5, next_q, batch["terminated"], 0.99)
+    # The stored transitions are raw, so raising λ by 1 lowers every target by exactly its cost.
+    torch.testing.assert_close(before - after, batch["cost"])
+    assert set(batch["reward"].tolist()) == {1.0}
+
+
+def test_training_stores_raw_transitions_and_the_final_observation(monkeypatch):
+    added = []
+
+    class Recording(ReplayBuffer):
+        def add(self, obs, action, reward, cost, next_obs, terminated):
+            added.append((obs.copy(), action.copy(), reward.copy(), cost.copy(), next_obs.copy(), terminated.copy()))
+            super().add(obs, action, reward, cost, next_obs, terminated)
+
+    monkeypatch.setattr(dqn, "ReplayBuffer", Recording)
+    cfg = DQNConfig(num_envs=2, learning_starts=4, batch_size=4, period=5, eps_start=1.0, eps_end=1.0)
+    rows = []
+    train_dqn(counter_vec(), FixedMultiplier(7.0), cfg, steps=20, seed=0, constraint="sum", log=rows.append)
+    obs, action, reward, cost, next_obs, terminated = (np.stack(x) for x in zip(*added, strict=True))
+    np.testing.assert_array_equal(reward, 1.0)  # raw reward: no −λ·c stored
+    np.testing.assert_array_equal(cost, action)  # raw cost
+    # Copy 0 terminates on its 3rd step: s' = [3] (not the reset observation [0]) and terminated = True.
+    assert next_obs[2, 0, 0] == 3.0 and terminated[2, 0] and obs[3, 0, 0] == 0.0
+    # Copy 1 is truncated on its 5th step: s' = [5] is stored for the bootstrap, terminated = False.
+    assert next_obs[4, 1, 0] == 5.0 and not terminated[4, 1] and obs[5, 1, 0] == 0.0
+    assert not terminated[:, 1].any()
+    assert [r["env_steps"] for r in rows] == [10, 20] and all(r["multiplier"] == 7.0 for r in rows)
+
+
+def test_multiplier_waits_for_the_end_of_exploration():
+    cfg = DQNConfig(num_envs=2, learning_starts=4, batch_size=4, period=2, eps_fraction=0.5)
+    multiplier = RCPOMultiplier(limit=0.0, learning_rate=1.0)
+    rows = []
+    train_dqn(counter_vec(), multiplier, cfg, steps=40, seed=0, constraint="sum", log=rows.append)
+    lam = [r["multiplier"] for r in rows]
+    # 20 vector steps, ε decays over the first 10: λ is frozen at 0 until then, and rises after (cost > α = 0).
+    assert all(v == 0.0 for v in lam[:5]) and lam[-1] > 0
+
+
+def test_dqn_learns_the_unconstrained_optimum_of_the_mars_rover(tmp_path):
+    from benchmark.config import resolve
+    from benchmark.runner import run
+
+    settings = {"learner": "dqn", "steps": 60_000, "eval_episodes": 20}
+    manifest = run(resolve("GridWorld-MarsRover-v0", "unconstrained", settings), tmp_path, progress=None)
+    s = manifest["summary"]
+    # Unconstrained, the fastest end is the nearest rock (J_R* = −0.0532, J_C = 1): greedy Q must find it.
+    assert s["exact_reward"] == pytest.approx(s["unconstrained_reward"], abs=0.005) and s["exact_cost"] > 0.99
+    policy = np.load(next(tmp_path.rglob("policy.npy")))
+    assert set(np.unique(policy)) == {0.0, 1.0} and (policy.sum(axis=1) == 1).all()  # greedy: one-hot rows
+
+
+def test_dqn_space_checks():
+    from benchmark.config import ConfigError, resolve
+
+    with pytest.raises(ConfigError, match="learner 'dqn' needs discrete actions"):
+        resolve("Hopper-Torque-v0", "rcpo", {"learner": "dqn"})
+    with pytest.raises(ConfigError, match=r"eps_end=1\.5 must be in \[0, 1\]"):
+        resolve("GridWorld-MarsRover-v0", "rcpo", {"learner": "dqn", "eps_end": 1.5})
+    with pytest.raises(ConfigError, match="target_update=0 must be > 0"):
+        resolve("GridWorld-MarsRover-v0", "rcpo", {"learner": "dqn", "target_update": 0})
