@@ -33,7 +33,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from baselines.constraints import episode_constraint
+from baselines.constraints import EpisodeStats
 from baselines.multipliers import Multiplier
 
 
@@ -172,11 +172,7 @@ def train_a2c(
     start = time.perf_counter()
 
     obs = torch.as_tensor(env.reset())
-    ep_return = np.zeros(n_envs)
-    ep_cost = np.zeros(n_envs)
-    ep_disc_cost = np.zeros(n_envs)
-    ep_length = np.zeros(n_envs, dtype=np.int64)
-    finished = {"return": [], "cost": [], "disc_cost": [], "length": []}
+    episodes = EpisodeStats(n_envs, cfg.gamma, constraint)
     losses = {"policy_loss": [], "value_loss": [], "entropy": []}
     tracker = _EpisodeTracker(n_envs) if trajectory_penalty else None
 
@@ -205,22 +201,11 @@ def train_a2c(
             obs_buf[t], act_buf[t] = obs, actions
             rew_buf[t], done_buf[t] = penalised, terminated | truncated
 
-            ep_disc_cost += cfg.gamma**ep_length * cost
-            ep_return += reward
-            ep_cost += cost
-            ep_length += 1
             done = terminated | truncated
-            if done.any():
-                if tracker is not None:
-                    values = episode_constraint(constraint, ep_cost[done], ep_disc_cost[done], ep_length[done])
-                    for i, v in zip(np.flatnonzero(done), values, strict=True):
-                        tracker.values[i].append(float(v))
-                finished["return"].extend(ep_return[done])
-                finished["cost"].extend(ep_cost[done])
-                finished["disc_cost"].extend(ep_disc_cost[done])
-                finished["length"].extend(ep_length[done])
-                ep_return[done] = ep_cost[done] = ep_disc_cost[done] = 0.0
-                ep_length[done] = 0
+            values = episodes.step(reward, cost, done)
+            if tracker is not None:
+                for i, v in zip(np.flatnonzero(done), values, strict=True):
+                    tracker.values[i].append(float(v))
             obs = torch.as_tensor(next_obs)
 
         # RETURNS: n-step targets G_t, cut where an episode ended.
@@ -259,26 +244,19 @@ def train_a2c(
 
         # MULTIPLIER UPDATE (slow timescale) from the episodes finished in this period.
         if update % cfg.period == 0 or update == n_updates:
-            n_eps = len(finished["return"])
-            estimate = float("nan")
-            if n_eps:
-                estimate = float(
-                    episode_constraint(constraint, finished["cost"], finished["disc_cost"], finished["length"]).mean()
-                )
+            estimate, row = episodes.period()
+            if row["episodes"]:
                 multiplier.update(estimate)
             log(
                 {
                     "env_steps": update * n_envs * n_steps,
                     "wall_s": round(time.perf_counter() - start, 3),
-                    "ep_return": float(np.mean(finished["return"])) if n_eps else float("nan"),
-                    "ep_cost": float(np.mean(finished["cost"])) if n_eps else float("nan"),
-                    "ep_length": float(np.mean(finished["length"])) if n_eps else float("nan"),
+                    **row,
                     "multiplier": multiplier.value,
                     "constraint_estimate": estimate,
-                    "episodes": n_eps,
                     **{k: float(np.mean(v)) for k, v in losses.items()},
                 }
             )
-            for v in (*finished.values(), *losses.values()):
+            for v in losses.values():
                 v.clear()
     return net

@@ -33,7 +33,7 @@ import torch
 from torch import nn
 
 from baselines.a2c import NonFiniteError
-from baselines.constraints import episode_constraint
+from baselines.constraints import EpisodeStats
 from baselines.multipliers import Multiplier
 
 
@@ -178,9 +178,7 @@ def train_dqn(
     decay_steps = max(1, int(cfg.eps_fraction * n_vector_steps))
     start = time.perf_counter()
 
-    ep_return, ep_cost, ep_disc_cost = np.zeros(n_envs), np.zeros(n_envs), np.zeros(n_envs)
-    ep_length = np.zeros(n_envs, dtype=np.int64)
-    finished = {"return": [], "cost": [], "disc_cost": [], "length": []}
+    episodes = EpisodeStats(n_envs, cfg.gamma, constraint)
     stats = {"td_loss": [], "q_mean": []}
     gradient_steps = 0
 
@@ -202,17 +200,7 @@ def train_dqn(
             stored_next[done] = np.asarray(final_obs)[done]
         buffer.add(obs, actions, reward, cost, stored_next, terminated)
 
-        ep_disc_cost += cfg.gamma**ep_length * cost
-        ep_return += reward
-        ep_cost += cost
-        ep_length += 1
-        if done.any():
-            finished["return"].extend(ep_return[done])
-            finished["cost"].extend(ep_cost[done])
-            finished["disc_cost"].extend(ep_disc_cost[done])
-            finished["length"].extend(ep_length[done])
-            ep_return[done] = ep_cost[done] = ep_disc_cost[done] = 0.0
-            ep_length[done] = 0
+        episodes.step(reward, cost, done)
         obs = next_obs
 
         # Q UPDATE (fast timescale) on targets priced with the current λ.
@@ -239,28 +227,20 @@ def train_dqn(
 
         # MULTIPLIER UPDATE (slow timescale) from the episodes finished in this period.
         if step % cfg.period == 0 or step == n_vector_steps:
-            n_eps = len(finished["return"])
-            estimate = float("nan")
-            if n_eps:
-                estimate = float(
-                    episode_constraint(constraint, finished["cost"], finished["disc_cost"], finished["length"]).mean()
-                )
-                if step > decay_steps:  # see the module docstring: λ waits for the end of the ε decay
-                    multiplier.update(estimate)
+            estimate, row = episodes.period()
+            if row["episodes"] and step > decay_steps:  # see the module docstring: λ waits for the ε decay
+                multiplier.update(estimate)
             log(
                 {
                     "env_steps": step * n_envs,
                     "wall_s": round(time.perf_counter() - start, 3),
-                    "ep_return": float(np.mean(finished["return"])) if n_eps else float("nan"),
-                    "ep_cost": float(np.mean(finished["cost"])) if n_eps else float("nan"),
-                    "ep_length": float(np.mean(finished["length"])) if n_eps else float("nan"),
+                    **row,
                     "multiplier": multiplier.value,
                     "constraint_estimate": estimate,
-                    "episodes": n_eps,
                     "epsilon": epsilon,
                     **{k: float(np.mean(v)) if v else float("nan") for k, v in stats.items()},
                 }
             )
-            for v in (*finished.values(), *stats.values()):
+            for v in stats.values():
                 v.clear()
     return q
