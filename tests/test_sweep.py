@@ -17,6 +17,7 @@ from benchmark.executors import LocalExecutor, RemoteError, WorkerDied
 from benchmark.store import read_manifest, run_dir, write_json_atomic
 from benchmark.suite import load_suite
 from benchmark.sweep import Progress, plan, run_sweep
+from tasks.mujoco import ROBOTS
 
 TINY = """
 name = "tiny"
@@ -221,3 +222,24 @@ def test_killed_worker_is_recorded_as_failed_by_the_sweep(tmp_path):
         manifest = read_manifest(run_dir(tmp_path / "runs", cfg))
         assert manifest["status"] == "failed" and "killed by signal SIGKILL" in manifest["error"]
         assert manifest["config_hash"] == cfg.config_hash
+
+
+SUITES = sorted((Path(__file__).resolve().parent.parent / "benchmark" / "suites").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SUITES, ids=[p.stem for p in SUITES])
+def test_committed_suites_load(path):
+    suite = load_suite(path)  # every run validated by `resolve`
+    assert suite.runs and len({cfg.config_hash for cfg in suite.runs}) == len(suite.runs)
+
+
+def test_mujoco_suites_are_the_issue_s_design():
+    full, lite = (load_suite(SUITES[0].parent / f"{name}.toml") for name in ("mujoco", "mujoco-lite"))
+    for suite in (full, lite):
+        assert {c.task for c in suite.runs} == {f"{r}-Torque-v0" for r in ROBOTS}
+        fixed = sorted({c.penalty for c in suite.runs if c.algo == "fixed"})
+        assert len(fixed) >= 4 and {c.algo for c in suite.runs} == {"rcpo", "fixed", "unconstrained"}
+        # RCPO has one setting on every robot (chosen on Hopper only).
+        assert len({(c.multiplier_lr, c.multiplier_init, c.limit_margin) for c in suite.runs if c.algo == "rcpo"}) == 1
+    assert {c.steps for c in full.runs} == {1_000_000} and len({c.seed for c in full.runs}) >= 5
+    assert max(c.steps for c in lite.runs) < 1_000_000 and len({c.seed for c in lite.runs}) < 5
