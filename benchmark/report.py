@@ -522,7 +522,8 @@ def _all(verdicts: list[bool | None]) -> bool | None:
 
 
 def _name(column: str) -> str:
-    return {"exact_reward": "exact J_R", "final_return": "return", "exact_cost": "exact J_C"}.get(column, column)
+    names = {"exact_reward": "exact J_R", "final_return": "return", "exact_cost": "exact J_C"}
+    return {**names, "final_constraint": "constraint (evaluation episodes)"}.get(column, column)
 
 
 # ---------------------------------------------------------------------------------------------------------- figures
@@ -589,7 +590,8 @@ def figures(result: ResultSet, out: Path) -> list[Path]:
             t = s[s["task"] == task]
             limits = sorted(t["limit"].unique())
             fixed = sorted({lab for lab in t["label"] if lab.startswith("fixed-")}, key=method_order)
-            logscale = bool((t[constraint_column(t)] > 0).all())
+            values = t[constraint_column(t)]
+            logscale = bool((values > 0).all() and values.max() > 10 * values.min())  # a log axis if over a decade
             if not c.empty:
                 written += _curves_figure(plt, task, limits, c[c["task"] == task], fixed, result, logscale, out)
             written += _pareto_figure(plt, task, limits, t, fixed, result, logscale, out)
