@@ -46,6 +46,9 @@ class DQNConfig:
         buffer_size: transitions kept in the replay buffer (oldest overwritten first).
         batch_size: transitions per gradient step.
         lr: Adam step size.
+        lr_decay: decay the step size linearly to 0 over the budget (a Robbins-Monro schedule). The greedy policy
+            needs Q-values accurate to the per-step reward (0.01 on the Mars rover) while the targets carry
+            penalties of λ ≈ 2: a constant step size leaves regression noise that makes the greedy policy loop.
         gamma: discount of the Q-targets.
         learning_starts: env steps collected before the first gradient step.
         train_every: vector steps per gradient step.
@@ -64,6 +67,7 @@ class DQNConfig:
     buffer_size: int = 100_000
     batch_size: int = 128
     lr: float = 5e-4
+    lr_decay: bool = False
     gamma: float = 0.99
     learning_starts: int = 2_000
     train_every: int = 1
@@ -205,6 +209,8 @@ def train_dqn(
 
         # Q UPDATE (fast timescale) on targets priced with the current λ.
         if step * n_envs >= cfg.learning_starts and step % cfg.train_every == 0:
+            if cfg.lr_decay:
+                optimizer.param_groups[0]["lr"] = cfg.lr * (1.0 - (step - 1) / n_vector_steps)
             batch = buffer.sample(cfg.batch_size)
             with torch.no_grad():
                 next_q_max = target(batch["next_obs"]).max(-1).values
