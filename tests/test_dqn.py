@@ -128,3 +128,19 @@ def test_dqn_space_checks():
         resolve("GridWorld-MarsRover-v0", "rcpo", {"learner": "dqn", "eps_end": 1.5})
     with pytest.raises(ConfigError, match="target_update=0 must be > 0"):
         resolve("GridWorld-MarsRover-v0", "rcpo", {"learner": "dqn", "target_update": 0})
+
+
+@pytest.mark.parametrize("task_id", ["Highway-Collision-v0", "Highway-Speed-v0"])
+def test_short_dqn_run_on_highway(task_id, tmp_path):
+    import pandas as pd
+
+    from benchmark.config import resolve
+    from benchmark.runner import run
+
+    cfg = resolve(task_id, "rcpo", {"steps": 400, "period": 100, "learning_starts": 100, "eval_episodes": 2})
+    manifest = run(cfg, tmp_path, progress=None)
+    assert manifest["status"] == "complete" and manifest["env_steps"] == 400
+    metrics = pd.read_csv(next(tmp_path.rglob("metrics.csv")))
+    assert len(metrics) == 4 and metrics["td_loss"].iloc[1:].notna().all()
+    evals = pd.read_csv(next(tmp_path.rglob("eval.csv")))
+    assert list(evals["policy"]) == ["greedy", "greedy"] and evals["cost"].ge(0).all()
