@@ -55,16 +55,12 @@ def env_only(task: str, num_envs: int, steps_per_env: int, seed: int) -> float:
 def training(task: str, steps: int, seed: int, overrides: dict) -> float:
     """Env steps per second of the task's RCPO training loop, between its first and last metrics rows."""
     import tasks
-    from baselines.multipliers import make_multiplier
     from benchmark.config import resolve
-    from benchmark.runner import _train
+    from benchmark.runner import _train, run_multiplier
 
     cfg = resolve(task, "rcpo", {**overrides, "seed": seed, "steps": steps})
-    multiplier = make_multiplier("rcpo", limit=cfg.multiplier_target, penalty=0.0,
-                                 learning_rate=cfg.multiplier_learning_rate, initial=cfg.multiplier_init,
-                                 max_value=cfg.multiplier_max)  # fmt: skip
     rows: list[dict] = []
-    _train(cfg, tasks.get_spec(task), multiplier, rows.append)
+    _train(cfg, tasks.get_spec(task), run_multiplier(cfg), rows.append)
     if len(rows) < 2:
         raise ValueError(f"{task}: {steps} steps give {len(rows)} metrics row(s); need 2 to time (raise --steps)")
     return (rows[-1]["env_steps"] - rows[0]["env_steps"]) / (rows[-1]["wall_s"] - rows[0]["wall_s"])
@@ -77,9 +73,13 @@ def measure_task(task: str, steps: int | None, repetitions: int, overrides: dict
     cfg = resolve(task, "rcpo", overrides)
     p = cfg.learner_params
     num_envs = p["num_envs"]
-    # One metrics row per period: PPO's is an iteration, A2C's `period` updates of n_steps, DQN's `period` steps.
-    period = {"ppo": p.get("num_steps_per_env", 0), "a2c": p.get("period", 0) * p.get("n_steps", 0)}
-    period_steps = num_envs * period.get(cfg.learner, p.get("period", 0))
+    # Vector steps per metrics row: PPO's is an iteration, A2C's `period` updates of n_steps, DQN's `period` steps.
+    per_row = {
+        "ppo": lambda: p["num_steps_per_env"],
+        "a2c": lambda: p["period"] * p["n_steps"],
+        "dqn": lambda: p["period"],
+    }
+    period_steps = num_envs * per_row[cfg.learner]()
     steps = steps or 11 * period_steps  # ten timed periods
     per_env = max(1, steps // num_envs)
     print(f"{task} ({cfg.learner}, {num_envs} envs): {steps:,} env steps per measurement, {repetitions} repetitions "

@@ -38,9 +38,6 @@ METRIC_COLUMNS = [
     "episodes",
 ]
 EVAL_COLUMNS = ["env_steps", "episode", "return", "cost", "length", "policy"]
-# The stochastic policy is the one trained and constrained; learners with a mean action (PPO's Gaussian) are also
-# evaluated with it, as robotics papers report. Summary keys of the deterministic evaluation carry this suffix.
-DETERMINISTIC = "deterministic"
 POLICY_FILE = "policy.npy"  # π[s, a] of the final policy of a tabular task
 EVAL_SEED_OFFSET = 1_000_003  # evaluation episodes use their own random stream, never the training one
 
@@ -130,7 +127,8 @@ def _train(cfg: RunConfig, spec, multiplier, log):
         def save(directory: Path) -> None:
             runner.save(str(directory / "model.pt"))
 
-        policies = {"stochastic": policy(True), DETERMINISTIC: policy(False)}
+        # The stochastic policy is the one trained and constrained; its mean action is evaluated too (robotics papers).
+        policies = {"stochastic": policy(True), "deterministic": policy(False)}
         return policies, save, runner.alg.multiplier.value, learner_cfg.gamma  # the runner holds a copy of the rule
     env = tasks.make_vec(cfg.task, learner_cfg.num_envs, seed=cfg.seed)
     if cfg.learner == "dqn":
@@ -160,6 +158,18 @@ def _train(cfg: RunConfig, spec, multiplier, log):
             np.save(directory / POLICY_FILE, net.action_probabilities())
 
     return {"stochastic": act}, save, multiplier.value, learner_cfg.gamma
+
+
+def run_multiplier(cfg: RunConfig):
+    """The multiplier rule of a run (`baselines.multipliers.make_multiplier` with the run's settings)."""
+    return make_multiplier(
+        cfg.algo,
+        limit=cfg.multiplier_target,
+        penalty=cfg.penalty or 0.0,
+        learning_rate=cfg.multiplier_learning_rate,
+        initial=cfg.multiplier_init,
+        max_value=cfg.multiplier_max,
+    )
 
 
 def _progress_printer(total_steps: int, stream) -> Callable[[dict], None]:
@@ -210,14 +220,7 @@ def run(cfg: RunConfig, out: Path, progress=sys.stderr) -> dict[str, Any]:
     start = time.perf_counter()
     metrics = CsvLog(directory / "metrics.csv", list(METRIC_COLUMNS))
     try:
-        multiplier = make_multiplier(
-            cfg.algo,
-            limit=cfg.multiplier_target,
-            penalty=cfg.penalty or 0.0,
-            learning_rate=cfg.multiplier_learning_rate,
-            initial=cfg.multiplier_init,
-            max_value=cfg.multiplier_max,
-        )
+        multiplier = run_multiplier(cfg)
         show = _progress_printer(cfg.steps, progress) if progress is not None else None
         rows: list[dict] = []
 
