@@ -436,33 +436,66 @@ def claims(result: ResultSet) -> list[str]:
     return lines + _claims_across_tasks(result)
 
 
-def _fits(t: pd.DataFrame, label: str, limit: float, rcol: str) -> bool:
+@dataclasses.dataclass(frozen=True)
+class Protocol:
+    """How a final policy is scored in the claims across tasks: its return column and its `MethodRow` fields."""
+
+    heading: str
+    rcol: str | None  # None: the task's own return column (`return_column`)
+    mark: str = "mark"
+    ret: str = "ret"
+
+    def return_column(self, frame: pd.DataFrame) -> str:
+        """The column this protocol scores return with on ``frame``."""
+        return self.rcol or return_column(frame)
+
+
+STOCHASTIC = Protocol("### Across tasks", None)
+MEAN_ACTION = Protocol(
+    "### Across tasks, the mean action (the same runs' final policies scored with their deterministic action)",
+    "final_return_deterministic",
+    mark="det_mark",
+    ret="det_return",
+)
+
+
+def _fits(t: pd.DataFrame, label: str, limit: float, protocol: Protocol) -> bool:
     """Whether a fixed penalty fits α on a task: feasible (✓) and mean return not significantly below RCPO's."""
     ta = t[t["limit"] == limit]
     row = next(r for r in method_rows(ta) if r.label == label)
+    rcol = protocol.return_column(t)
     rc = ta[ta["label"] == "rcpo"].sort_values("seed")[rcol].to_numpy()
     fx = ta[ta["label"] == label].sort_values("seed")[rcol].to_numpy()
     d = stats.mean_difference(rc, fx)
-    return row.mark == "feasible" and not (d.interval.estimate < 0 and d.p_value < SIGNIFICANCE)
+    return getattr(row, protocol.mark) == "feasible" and not (d.interval.estimate < 0 and d.p_value < SIGNIFICANCE)
 
 
 def _claims_across_tasks(result: ResultSet) -> list[str]:
     """The claims of the paper's robotics experiment (Section 5.2) over several tasks that share fixed penalties.
 
     RCPO's one setting on every task against each fixed penalty, and RCPO against the best feasible fixed penalty
-    of each task.
+    of each task: once as the tables mark (the stochastic policy), and once more with the mean action when every
+    task has it.
     """
     s = result.summary
     names = [t for t in sorted(s["task"].unique()) if {"rcpo"} <= set(s.loc[s["task"] == t, "label"])]
     fixed = sorted({lab for lab in s.loc[s["task"].isin(names), "label"] if lab.startswith("fixed-")}, key=method_order)
     if len(names) < 2 or not fixed:
         return []
-    lines = ["### Across tasks", ""]
+    lines = _across(s, names, fixed, STOCHASTIC)
+    if has_deterministic(s[s["task"].isin(names)]):
+        lines += _across(s, names, fixed, MEAN_ACTION)
+    return lines
+
+
+def _across(s: pd.DataFrame, names: list[str], fixed: list[str], protocol: Protocol) -> list[str]:
+    """Claims 5-7 for the tasks ``names`` under one evaluation protocol."""
+    lines = [protocol.heading, ""]
     feasible, parts = 0, []
     for task in names:
         t = s[s["task"] == task]
         marks = [
-            next(r for r in method_rows(t[t["limit"] == a]) if r.label == "rcpo").mark
+            getattr(next(r for r in method_rows(t[t["limit"] == a]) if r.label == "rcpo"), protocol.mark)
             for a in sorted(t["limit"].unique())
         ]
         feasible += all(m == "feasible" for m in marks)
@@ -474,9 +507,8 @@ def _claims_across_tasks(result: ResultSet) -> list[str]:
     fits: dict[str, list[str]] = {lab: [] for lab in fixed}
     for task in names:
         t = s[s["task"] == task]
-        rcol = return_column(t)
         for lab in fixed:
-            if lab in set(t["label"]) and all(_fits(t, lab, a, rcol) for a in sorted(t["limit"].unique())):
+            if lab in set(t["label"]) and all(_fits(t, lab, a, protocol) for a in sorted(t["limit"].unique())):
                 fits[lab].append(task)
     fit_all = [lab for lab in fixed if len(fits[lab]) == len(names)]
     desc = "; ".join(f"{lab} fits {', '.join(fits[lab]) or 'no task'}" for lab in fixed)
@@ -487,21 +519,22 @@ def _claims_across_tasks(result: ResultSet) -> list[str]:
     parts = []
     for task in names:
         t = s[s["task"] == task]
-        rcol = return_column(t)
+        rcol = protocol.return_column(t)
         for a in sorted(t["limit"].unique()):
             ta = t[t["limit"] == a]
             rows = {r.label: r for r in method_rows(ta)}
-            ok = [lab for lab in fixed if lab in rows and rows[lab].mark == "feasible"]
+            ok = [lab for lab in fixed if lab in rows and getattr(rows[lab], protocol.mark) == "feasible"]
             where = f"{task}" + (f" (α = {a:g})" if t["limit"].nunique() > 1 else "")
+            rcpo_ret = getattr(rows["rcpo"], protocol.ret)
             if not ok:
-                parts.append(f"{where}: RCPO {_ci(rows['rcpo'].ret)}, no fixed penalty feasible")
+                parts.append(f"{where}: RCPO {_ci(rcpo_ret)}, no fixed penalty feasible")
                 continue
-            best = max(ok, key=lambda lab: rows[lab].ret.estimate)
+            best = max(ok, key=lambda lab: getattr(rows[lab], protocol.ret).estimate)
             d = stats.mean_difference(
                 ta[ta["label"] == best].sort_values("seed")[rcol], ta[ta["label"] == "rcpo"].sort_values("seed")[rcol]
             )
             parts.append(
-                f"{where}: RCPO {_ci(rows['rcpo'].ret)} vs {best} {_ci(rows[best].ret)}, difference "
+                f"{where}: RCPO {_ci(rcpo_ret)} vs {best} {_ci(getattr(rows[best], protocol.ret))}, difference "
                 f"{d.interval.estimate:+.4g} [{d.interval.low:+.4g}, {d.interval.high:+.4g}] "
                 f"(Welch p = {d.p_value:.3g})"
             )

@@ -149,6 +149,12 @@ def test_mean_action_columns_and_claims_across_tasks(tmp_path):
     assert "**supported**. fixed-1 fits Toy-A-v0; fixed-10 fits Toy-B-v0." in text
     # Task A: the best feasible fixed penalty is fixed-1 (11.0), ahead of RCPO (10.03) by 0.967.
     assert "Toy-A-v0: RCPO 10.03 [" in text and "vs fixed-1 11 [" in text and "difference -0.9667 [" in text
+    # The same claims again with the mean action (returns +1, constraints -0.1): same choice, 1.0 higher returns.
+    stochastic, mean_action = text.split("### Across tasks, the mean action")
+    assert "Toy-A-v0: RCPO 11.03 [" not in stochastic
+    assert "Feasible (✓) on 2 of 2" in mean_action and "fixed-1 fits Toy-A-v0; fixed-10 fits Toy-B-v0." in mean_action
+    assert "Toy-A-v0: RCPO 11.03 [" in mean_action and "vs fixed-1 12 [" in mean_action
+    assert "difference -0.9667 [" in mean_action
     # A result set without the columns (older committed reports) has no mean-action columns.
     assert "mean action" not in markdown_tables(load(toy_dir_from(tmp_path)))
 
