@@ -826,6 +826,11 @@ def write_report(
     if not result.oracle.empty:
         data.append(out / "oracle.csv")
         aggregate.write_csv(result.oracle, data[-1])
+    else:
+        (out / "oracle.csv").unlink(missing_ok=True)
+    # Everything below is drawn from the tables as written (10 significant digits), not from the runs' full
+    # precision: otherwise a report built from runs and its regeneration from the tables differ in figure pixels.
+    result = load(out, frontier_points)
     md, tex = out / "tables.md", out / "tables.tex"
     tables = markdown_tables(result)
     md.write_text(tables)

@@ -102,6 +102,20 @@ def test_report_files_are_byte_for_byte_reproducible(toy_dir, tmp_path):
     assert len(again) == len(files)
 
 
+def test_report_from_full_precision_data_equals_its_regeneration(tmp_path):
+    # Runs carry more digits than the written tables (10 significant); figures must not depend on the extra ones.
+    s = toy_summary()
+    s["final_constraint"] += 1e-12 * np.arange(len(s))
+    d = tmp_path / "full"
+    d.mkdir()
+    s.to_csv(d / "summary.csv", index=False)  # pandas' lossless repr, like the in-memory aggregate of runs
+    write_csv(toy_curves(s), d / "curves.csv")
+    files = write_report(d, tmp_path / "a", title="Toy")
+    before = {f: f.read_bytes() for f in files}
+    write_report(tmp_path / "a")
+    assert {f: f.read_bytes() for f in files} == before
+
+
 def test_tables_mark_the_best_feasible_method(toy_dir):
     result = load(toy_dir)
     md = markdown_tables(result)
