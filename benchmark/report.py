@@ -677,6 +677,19 @@ def _curves_figure(plt, task, limits, c, fixed, result, logscale, out) -> list[P
     return paths
 
 
+def axis_showing(left: float, right: float, value: float, logscale: bool = False) -> tuple[float, float]:
+    """Axis limits ``(left, right)`` widened, if needed, so that ``value`` (the limit α) lies inside with a margin.
+
+    When every method is far from α (all infeasible, say), autoscaling leaves the limit off the plot.
+    """
+    if left < value < right:
+        return left, right
+    if logscale:
+        return min(left, value / 1.2), max(right, value * 1.2)
+    pad = 0.05 * (max(right, value) - min(left, value))
+    return min(left, value - pad), max(right, value + pad)
+
+
 def _pareto_figure(plt, task, limits, t, fixed, result, logscale, out) -> list[Path]:
     rcol, ccol = return_column(t), constraint_column(t)
     fig, axes = plt.subplots(1, len(limits), figsize=(5.2 * len(limits), 4.4), squeeze=False)
@@ -724,7 +737,7 @@ def _pareto_figure(plt, task, limits, t, fixed, result, logscale, out) -> list[P
                 ax.plot(ref["optimal_cost"], ref["optimal_reward"], "kx", ms=9, label="exact optimum at α")
         if logscale:
             ax.set_xscale("log")
-        left, right = ax.get_xlim()
+        left, right = axis_showing(*ax.get_xlim(), a, logscale)
         ax.axvspan(left, a, color="tab:green", alpha=0.08, lw=0, label="feasible (J_C ≤ α)")
         ax.set_xlim(left, right)
         ax.axvline(a, color="k", ls="--", lw=1)

@@ -6,7 +6,7 @@ import pytest
 
 from benchmark import stats
 from benchmark.aggregate import CURVE_COLUMNS, SUMMARY_COLUMNS, write_csv
-from benchmark.report import claims, latex_tables, load, markdown_tables, method_rows, write_report
+from benchmark.report import axis_showing, claims, latex_tables, load, markdown_tables, method_rows, write_report
 
 TASK = "Toy-Synthetic-v0"  # not a registered task: the report works from the tables alone
 
@@ -179,3 +179,11 @@ def toy_dir_from(tmp_path):
     write_csv(toy_summary().drop(columns=["final_return_deterministic", "final_constraint_deterministic"]),
               d / "summary.csv")  # fmt: skip
     return d
+
+
+def test_axis_showing_keeps_the_limit_on_the_plot():
+    assert axis_showing(0.2, 0.6, 0.4) == (0.2, 0.6)  # already inside: unchanged
+    # All methods at 0.85-0.9, α = 0.45: span 0.45, pad 0.0225 below α.
+    assert axis_showing(0.85, 0.9, 0.45) == pytest.approx((0.4275, 0.9))
+    assert axis_showing(0.1, 0.2, 0.3) == pytest.approx((0.1, 0.31))
+    assert axis_showing(0.01, 0.1, 1.0, logscale=True) == pytest.approx((0.01, 1.2))
