@@ -459,10 +459,9 @@ MEAN_ACTION = Protocol(
 )
 
 
-def _fits(t: pd.DataFrame, label: str, limit: float, protocol: Protocol) -> bool:
-    """Whether a fixed penalty fits α on a task: feasible (✓) and mean return not significantly below RCPO's."""
+def _fits(t: pd.DataFrame, label: str, limit: float, row: MethodRow, protocol: Protocol) -> bool:
+    """Whether a fixed penalty fits α on a task: ✓ in its table ``row``, mean return not significantly below RCPO."""
     ta = t[t["limit"] == limit]
-    row = next(r for r in method_rows(ta) if r.label == label)
     rcol = protocol.return_column(t)
     rc = ta[ta["label"] == "rcpo"].sort_values("seed")[rcol].to_numpy()
     fx = ta[ta["label"] == label].sort_values("seed")[rcol].to_numpy()
@@ -482,22 +481,23 @@ def _claims_across_tasks(result: ResultSet) -> list[str]:
     fixed = sorted({lab for lab in s.loc[s["task"].isin(names), "label"] if lab.startswith("fixed-")}, key=method_order)
     if len(names) < 2 or not fixed:
         return []
-    lines = _across(s, names, fixed, STOCHASTIC)
+    # The table rows (bootstrap CIs) of every (task, limit), computed once for both protocols.
+    table = {(task, a): {r.label: r for r in method_rows(g)} for task, a, g in groups(s[s["task"].isin(names)])}
+    lines = _across(s, names, fixed, table, STOCHASTIC)
     if has_deterministic(s[s["task"].isin(names)]):
-        lines += _across(s, names, fixed, MEAN_ACTION)
+        lines += _across(s, names, fixed, table, MEAN_ACTION)
     return lines
 
 
-def _across(s: pd.DataFrame, names: list[str], fixed: list[str], protocol: Protocol) -> list[str]:
-    """Claims 5-7 for the tasks ``names`` under one evaluation protocol."""
+def _across(
+    s: pd.DataFrame, names: list[str], fixed: list[str], table: dict[tuple[str, float], dict], protocol: Protocol
+) -> list[str]:
+    """Claims 5-7 for the tasks ``names`` under one evaluation protocol; ``table`` maps (task, α) to its rows."""
     lines = [protocol.heading, ""]
     feasible, parts = 0, []
     for task in names:
         t = s[s["task"] == task]
-        marks = [
-            getattr(next(r for r in method_rows(t[t["limit"] == a]) if r.label == "rcpo"), protocol.mark)
-            for a in sorted(t["limit"].unique())
-        ]
+        marks = [getattr(table[task, a]["rcpo"], protocol.mark) for a in sorted(t["limit"].unique())]
         feasible += all(m == "feasible" for m in marks)
         parts.append(f"{task} {''.join(MARKS[m] for m in marks)}")
     lines.append(
@@ -508,7 +508,9 @@ def _across(s: pd.DataFrame, names: list[str], fixed: list[str], protocol: Proto
     for task in names:
         t = s[s["task"] == task]
         for lab in fixed:
-            if lab in set(t["label"]) and all(_fits(t, lab, a, protocol) for a in sorted(t["limit"].unique())):
+            if lab in set(t["label"]) and all(
+                _fits(t, lab, a, table[task, a][lab], protocol) for a in sorted(t["limit"].unique())
+            ):
                 fits[lab].append(task)
     fit_all = [lab for lab in fixed if len(fits[lab]) == len(names)]
     desc = "; ".join(f"{lab} fits {', '.join(fits[lab]) or 'no task'}" for lab in fixed)
@@ -522,7 +524,7 @@ def _across(s: pd.DataFrame, names: list[str], fixed: list[str], protocol: Proto
         rcol = protocol.return_column(t)
         for a in sorted(t["limit"].unique()):
             ta = t[t["limit"] == a]
-            rows = {r.label: r for r in method_rows(ta)}
+            rows = table[task, a]
             ok = [lab for lab in fixed if lab in rows and getattr(rows[lab], protocol.mark) == "feasible"]
             where = f"{task}" + (f" (α = {a:g})" if t["limit"].nunique() > 1 else "")
             rcpo_ret = getattr(rows["rcpo"], protocol.ret)
@@ -839,11 +841,11 @@ def write_report(
     if not result.oracle.empty:
         data.append(out / "oracle.csv")
         aggregate.write_csv(result.oracle, data[-1])
-    else:
-        (out / "oracle.csv").unlink(missing_ok=True)
     # Everything below is drawn from the tables as written (10 significant digits), not from the runs' full
     # precision: otherwise a report built from runs and its regeneration from the tables differ in figure pixels.
-    result = load(out, frontier_points)
+    written = [frame if frame.empty else pd.read_csv(path) for frame, path in
+               ((result.summary, data[0]), (result.curves, data[1]), (result.oracle, out / "oracle.csv"))]  # fmt: skip
+    result = dataclasses.replace(result, summary=written[0], curves=written[1], oracle=written[2])
     md, tex = out / "tables.md", out / "tables.tex"
     tables = markdown_tables(result)
     md.write_text(tables)
