@@ -1,0 +1,81 @@
+"""Bit-identity of training across refactors: tiny runs at fixed seeds against rows recorded by earlier code.
+
+Each case runs one short training run through the public runner and compares its ``metrics.csv`` (all columns but
+the wall time) and ``eval.csv`` with ``tests/golden/<case>.csv``, recorded before the learner plug-in refactor
+(issue 15). A difference means a change altered what a learner does. When that is intended, regenerate with
+``RCPO_REGEN_GOLDEN=1 pytest tests/test_golden.py`` and say why in the commit.
+"""
+
+import csv
+import os
+from pathlib import Path
+
+import pytest
+
+from benchmark.config import resolve
+from benchmark.runner import run, run_dir
+
+GOLDEN = Path(__file__).parent / "golden"
+CASES = {
+    "a2c-rcpo": ("GridWorld-MarsRover-v0", "rcpo", {"steps": 6_000, "eval_episodes": 20, "period": 5}),
+    "a2c-lagrange": ("GridWorld-MarsRover-v0", "lagrange", {"steps": 6_000, "eval_episodes": 20, "period": 5}),
+    "a2c-fixed": ("GridWorld-MarsRover-v0", "fixed", {"steps": 3_000, "eval_episodes": 20, "penalty": 2.0}),
+    "dqn-rcpo": (
+        "GridWorld-MarsRover-v0",
+        "rcpo",
+        {
+            "learner": "dqn",
+            "steps": 4_000,
+            "eval_episodes": 20,
+            "learning_starts": 500,
+            "eps_fraction": 0.2,
+            "period": 25,
+            "buffer_size": 2_000,
+            "batch_size": 32,
+        },
+    ),
+    "ppo-rcpo": (
+        "Hopper-Torque-v1",
+        "rcpo",
+        {
+            "steps": 4 * 32 * 3,
+            "eval_episodes": 3,
+            "num_envs": 4,
+            "num_steps_per_env": 32,
+            "num_mini_batches": 2,
+            "num_learning_epochs": 2,
+        },
+    ),
+}
+
+
+def _rows(path: Path) -> list[dict]:
+    with path.open() as f:
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(f)]
+
+
+def _table(directory: Path) -> list[dict]:
+    metrics = [{"file": "metrics", **r} for r in _rows(directory / "metrics.csv")]
+    return metrics + [{"file": "eval", **r} for r in _rows(directory / "eval.csv")]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_training_is_bit_identical_to_the_recorded_rows(case, tmp_path):
+    task, algo, overrides = CASES[case]
+    cfg = resolve(task, algo, {"seed": 3, **overrides})
+    run(cfg, tmp_path, progress=None)
+    got = _table(run_dir(tmp_path, cfg))
+    golden = GOLDEN / f"{case}.csv"
+    if os.environ.get("RCPO_REGEN_GOLDEN"):
+        columns = list(dict.fromkeys(k for row in got for k in row))
+        with golden.open("w", newline="") as f:
+            writer = csv.DictWriter(f, columns)
+            writer.writeheader()
+            writer.writerows(got)
+    with golden.open() as f:
+        want = [{k: v for k, v in row.items() if v != "" or k in ("file",)} for row in csv.DictReader(f)]
+    got = [{k: v for k, v in row.items() if v != ""} for row in got]
+    want = [{k: v for k, v in row.items() if v != ""} for row in want]
+    assert len(got) == len(want)
+    for i, (g, w) in enumerate(zip(got, want, strict=True)):
+        assert g == w, f"{case}: row {i} differs"
