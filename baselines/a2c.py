@@ -26,15 +26,16 @@ caused it; the comparison of the two is the paper's grid-world experiment.
 from __future__ import annotations
 
 import dataclasses
-import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
-from baselines.constraints import EpisodeStats
-from baselines.multipliers import Multiplier, penalised_reward
+from baselines.constraints import ConstraintTracker
+from baselines.learner import MODEL_FILE, Learner, Policy, TrainingRun, check_fields
+from baselines.multipliers import Multiplier
 
 
 @dataclasses.dataclass
@@ -71,6 +72,10 @@ class A2CConfig:
     hidden: int = 64
     period: int = 20
     normalize_advantage: bool = False
+
+    def __post_init__(self):
+        """Refuse a bad value, naming it (`baselines.learner.check_fields`)."""
+        check_fields(self, positive=("num_envs", "n_steps", "hidden", "period"), fractions=("gamma",))
 
 
 class ActorCritic(nn.Module):
@@ -110,10 +115,6 @@ def nstep_returns(rewards: np.ndarray, dones: np.ndarray, last_value: np.ndarray
         running = rewards[t] + gamma * (1.0 - dones[t]) * running
         returns[t] = running
     return returns
-
-
-class NonFiniteError(RuntimeError):
-    """A NaN or infinity appeared in the env's reward or cost or in the learner's loss."""
 
 
 class _EpisodeTracker:
@@ -173,17 +174,16 @@ def train_a2c(
     optimizer = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     n_updates = max(1, steps // (cfg.num_envs * cfg.n_steps))
     n_envs, n_steps = cfg.num_envs, cfg.n_steps
-    start = time.perf_counter()
 
     obs = torch.as_tensor(env.reset())
-    episodes = EpisodeStats(n_envs, cfg.gamma, constraint)
+    track = ConstraintTracker(constraint, multiplier, n_envs, cfg.gamma, log, penalty_offset)
     losses = {"policy_loss": [], "value_loss": [], "entropy": []}
     tracker = _EpisodeTracker(n_envs) if trajectory_penalty else None
 
     for update in range(1, n_updates + 1):
         if cfg.lr_decay:
             optimizer.param_groups[0]["lr"] = cfg.lr * (1.0 - (update - 1) / n_updates)
-        penalty = multiplier.value
+        penalty = track.penalty
 
         # ROLLOUT: n steps of every env, storing the penalised reward r − λ·c.
         obs_buf = torch.empty((n_steps, n_envs), dtype=torch.long)
@@ -195,21 +195,15 @@ def train_a2c(
                 logits, _ = net(obs)
                 actions = torch.distributions.Categorical(logits=logits).sample()
             next_obs, reward, cost, terminated, truncated, final_obs = env.step(actions.numpy())
-            if not (np.isfinite(reward).all() and np.isfinite(cost).all()):
-                raise NonFiniteError(f"task returned a non-finite reward or cost at update {update}")
-            if tracker is None:
-                penalised = penalised_reward(reward, cost, penalty, penalty_offset)
-            else:
-                penalised = reward.astype(np.float64)
+            done = terminated | truncated
+            values = track.step(reward, cost, done, f"update {update}")
+            penalised = track.penalised(reward, cost) if tracker is None else reward.astype(np.float64)
             if truncated.any():  # a time limit is not a real end: bootstrap from the state it stopped in
                 with torch.no_grad():
                     _, v_final = net(torch.as_tensor(final_obs[truncated]))
                 penalised[truncated] += cfg.gamma * v_final.numpy()
             obs_buf[t], act_buf[t] = obs, actions
-            rew_buf[t], done_buf[t] = penalised, terminated | truncated
-
-            done = terminated | truncated
-            values = episodes.step(reward, cost, done)
+            rew_buf[t], done_buf[t] = penalised, done
             if tracker is not None:
                 for i, v in zip(np.flatnonzero(done), values, strict=True):
                     tracker.values[i].append(float(v))
@@ -239,8 +233,7 @@ def train_a2c(
                 log_prob = torch.distributions.Categorical(logits=ep_logits).log_prob(ep_act)
                 loss = loss + penalty * (log_prob * weights).mean()
             tracker.finished.clear()
-        if not torch.isfinite(loss):
-            raise NonFiniteError(f"non-finite loss {loss.item()} at update {update}")
+        track.check_loss(loss.item(), f"update {update}")
         optimizer.zero_grad()
         loss.backward()
         nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)
@@ -249,21 +242,86 @@ def train_a2c(
         losses["value_loss"].append(value_loss.item())
         losses["entropy"].append(entropy.item())
 
-        # MULTIPLIER UPDATE (slow timescale) from the episodes finished in this period.
+        # MULTIPLIER UPDATE (slow timescale) from the period's Ĵ_C (`ConstraintTracker.end_period`).
         if update % cfg.period == 0 or update == n_updates:
-            estimate, row = episodes.period()
-            if row["episodes"]:
-                multiplier.update(estimate)
-            log(
-                {
-                    "env_steps": update * n_envs * n_steps,
-                    "wall_s": round(time.perf_counter() - start, 3),
-                    **row,
-                    "multiplier": multiplier.value,
-                    "constraint_estimate": estimate,
-                    **{k: float(np.mean(v)) for k, v in losses.items()},
-                }
-            )
+            track.end_period(update * n_envs * n_steps, **{k: float(np.mean(v)) for k, v in losses.items()})
             for v in losses.values():
                 v.clear()
     return net
+
+
+class A2CPolicy(Policy):
+    """The softmax policy of a trained `ActorCritic`, sampled (mode ``stochastic``)."""
+
+    modes = ("stochastic",)
+
+    def __init__(self, net: ActorCritic):
+        self.net = net
+        self.generator = torch.Generator()
+
+    def seed(self, seed: int) -> None:
+        """Seed the generator of the sampled actions."""
+        self.generator.manual_seed(seed)
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, mode: str) -> np.ndarray:
+        """Actions sampled from π(·|s)."""
+        logits, _ = self.net(torch.as_tensor(obs))
+        return torch.multinomial(torch.softmax(logits, -1), 1, generator=self.generator).squeeze(-1).numpy()
+
+    def save(self, directory: Path) -> None:
+        """The network's state dict."""
+        from benchmark.store import write_atomic
+
+        write_atomic(directory / MODEL_FILE, lambda f: torch.save(self.net.state_dict(), f))
+
+    def action_probabilities(self) -> np.ndarray:
+        """π[s, a] of every cell."""
+        return self.net.action_probabilities()
+
+
+class A2C(Learner):
+    """The A2C learner plug-in (tabular tasks: Discrete observations and actions)."""
+
+    Config = A2CConfig
+    penalties = frozenset({"step", "trajectory"})
+
+    @staticmethod
+    def check_spaces(observation_space, action_space) -> str | None:
+        """Discrete observations (one-hot) and discrete actions."""
+        from gymnasium import spaces
+
+        if isinstance(observation_space, spaces.Discrete) and isinstance(action_space, spaces.Discrete):
+            return None
+        return "needs discrete observations and actions"
+
+    def _net(self, task: str) -> ActorCritic:
+        from tasks.registry import observation_action_spaces
+
+        obs, act = observation_action_spaces(task)
+        return ActorCritic(int(obs.n), int(act.n), self.config.hidden)
+
+    def period_env_steps(self) -> int:
+        """Env steps per update period."""
+        return self.config.num_envs * self.config.n_steps * self.config.period
+
+    def train(self, run: TrainingRun) -> A2CPolicy:
+        """`train_a2c` on the run's env."""
+        net = train_a2c(
+            run.make_env(self.config.num_envs),
+            run.multiplier,
+            self.config,
+            steps=run.steps,
+            seed=run.seed,
+            constraint=run.constraint,
+            log=run.log,
+            trajectory_penalty=run.penalty == "trajectory",
+            penalty_offset=run.penalty_offset,
+        )
+        return A2CPolicy(net)
+
+    def load(self, directory: Path, task: str) -> A2CPolicy:
+        """The saved network."""
+        net = self._net(task)
+        net.load_state_dict(torch.load(Path(directory) / MODEL_FILE, weights_only=True))
+        return A2CPolicy(net)

@@ -25,15 +25,15 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
-from baselines.a2c import NonFiniteError
-from baselines.constraints import EpisodeStats
+from baselines.constraints import ConstraintTracker
+from baselines.learner import MODEL_FILE, Learner, Policy, TrainingRun, check_fields
 from baselines.multipliers import Multiplier, penalised_reward
 
 
@@ -81,6 +81,13 @@ class DQNConfig:
     hidden_layers: int = 2
     max_grad_norm: float = 10.0
     period: int = 100
+
+    def __post_init__(self):
+        """Refuse a bad value, naming it (`baselines.learner.check_fields`)."""
+        positive = ("num_envs", "buffer_size", "batch_size", "train_every", "target_update", "hidden", "period")
+        check_fields(
+            self, positive=positive, fractions=("gamma",), probabilities=("eps_start", "eps_end", "eps_fraction")
+        )
 
 
 class QNetwork(nn.Module):
@@ -190,9 +197,8 @@ def train_dqn(
     buffer = ReplayBuffer(cfg.buffer_size, obs_shape, np.int64 if env.n_states else np.float32, rng)
     n_vector_steps = max(1, steps // n_envs)
     decay_steps = max(1, int(cfg.eps_fraction * n_vector_steps))
-    start = time.perf_counter()
 
-    episodes = EpisodeStats(n_envs, cfg.gamma, constraint)
+    track = ConstraintTracker(constraint, multiplier, n_envs, cfg.gamma, log, penalty_offset)
     stats = {"td_loss": [], "q_mean": []}
     gradient_steps = 0
 
@@ -204,17 +210,14 @@ def train_dqn(
         explore = rng.random(n_envs) < epsilon
         actions = np.where(explore, rng.integers(0, n_actions, n_envs), actions)
         next_obs, reward, cost, terminated, truncated, final_obs = env.step(actions)
-        if not (np.isfinite(reward).all() and np.isfinite(cost).all()):
-            raise NonFiniteError(f"task returned a non-finite reward or cost at env step {step * n_envs}")
+        done = terminated | truncated
+        track.step(reward, cost, done, f"env step {step * n_envs}")
 
         # STORE the raw reward and cost; where an episode ended, s' is the observation it ended in.
-        done = terminated | truncated
         stored_next = np.array(next_obs, copy=True)
         if done.any():
             stored_next[done] = np.asarray(final_obs)[done]
         buffer.add(obs, actions, reward, cost, stored_next, terminated)
-
-        episodes.step(reward, cost, done)
         obs = next_obs
 
         # Q UPDATE (fast timescale) on targets priced with the current λ.
@@ -227,7 +230,7 @@ def train_dqn(
             y = dqn_targets(
                 batch["reward"],
                 batch["cost"],
-                multiplier.value,
+                track.penalty,
                 next_q_max,
                 batch["terminated"],
                 cfg.gamma,
@@ -235,8 +238,7 @@ def train_dqn(
             )
             q_taken = q(batch["obs"]).gather(1, batch["action"][:, None]).squeeze(1)
             loss = nn.functional.smooth_l1_loss(q_taken, y)
-            if not torch.isfinite(loss):
-                raise NonFiniteError(f"non-finite loss {loss.item()} at env step {step * n_envs}")
+            track.check_loss(loss.item(), f"env step {step * n_envs}")
             optimizer.zero_grad()
             loss.backward()
             nn.utils.clip_grad_norm_(q.parameters(), cfg.max_grad_norm)
@@ -247,22 +249,80 @@ def train_dqn(
             stats["td_loss"].append(loss.item())
             stats["q_mean"].append(q_taken.mean().item())
 
-        # MULTIPLIER UPDATE (slow timescale) from the episodes finished in this period.
+        # MULTIPLIER UPDATE (slow timescale) from the period's Ĵ_C; λ waits for the ε decay (module docstring).
         if step % cfg.period == 0 or step == n_vector_steps:
-            estimate, row = episodes.period()
-            if row["episodes"] and step > decay_steps:  # see the module docstring: λ waits for the ε decay
-                multiplier.update(estimate)
-            log(
-                {
-                    "env_steps": step * n_envs,
-                    "wall_s": round(time.perf_counter() - start, 3),
-                    **row,
-                    "multiplier": multiplier.value,
-                    "constraint_estimate": estimate,
-                    "epsilon": epsilon,
-                    **{k: float(np.mean(v)) if v else float("nan") for k, v in stats.items()},
-                }
-            )
+            means = {k: float(np.mean(v)) if v else float("nan") for k, v in stats.items()}
+            track.end_period(step * n_envs, warmed_up=step > decay_steps, epsilon=epsilon, **means)
             for v in stats.values():
                 v.clear()
     return q
+
+
+class GreedyPolicy(Policy):
+    """The greedy policy argmax_a Q(s, a) of a trained `QNetwork` (mode ``greedy``)."""
+
+    modes = ("greedy",)
+
+    def __init__(self, q: QNetwork):
+        self.q = q
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, mode: str) -> np.ndarray:
+        """The greedy actions."""
+        return self.q(torch.as_tensor(obs)).argmax(-1).numpy()
+
+    def save(self, directory: Path) -> None:
+        """The Q-network's state dict."""
+        from benchmark.store import write_atomic
+
+        write_atomic(directory / MODEL_FILE, lambda f: torch.save(self.q.state_dict(), f))
+
+    def action_probabilities(self) -> np.ndarray | None:
+        """π[s, a] of the greedy policy on a tabular task, else None."""
+        return self.q.action_probabilities() if self.q.n_states is not None else None
+
+
+class DQN(Learner):
+    """The DQN learner plug-in (discrete actions; Discrete or Box observations)."""
+
+    Config = DQNConfig
+
+    @staticmethod
+    def check_spaces(observation_space, action_space) -> str | None:
+        """Discrete actions; a Discrete (one-hot) or Box observation."""
+        from gymnasium import spaces
+
+        if isinstance(action_space, spaces.Discrete) and isinstance(observation_space, spaces.Discrete | spaces.Box):
+            return None
+        return "needs discrete actions and a Discrete or Box observation"
+
+    def period_env_steps(self) -> int:
+        """Env steps per update period."""
+        return self.config.num_envs * self.config.period
+
+    def train(self, run: TrainingRun) -> GreedyPolicy:
+        """`train_dqn` on the run's env."""
+        q = train_dqn(
+            run.make_env(self.config.num_envs),
+            run.multiplier,
+            self.config,
+            steps=run.steps,
+            seed=run.seed,
+            constraint=run.constraint,
+            log=run.log,
+            penalty_offset=run.penalty_offset,
+        )
+        return GreedyPolicy(q)
+
+    def load(self, directory: Path, task: str) -> GreedyPolicy:
+        """The saved Q-network."""
+        from gymnasium import spaces
+
+        from tasks.registry import observation_action_spaces
+
+        obs, act = observation_action_spaces(task)
+        n_states = int(obs.n) if isinstance(obs, spaces.Discrete) else None
+        shape = () if n_states else tuple(obs.shape)
+        q = QNetwork(n_states, shape, int(act.n), self.config.hidden, self.config.hidden_layers)
+        q.load_state_dict(torch.load(Path(directory) / MODEL_FILE, weights_only=True))
+        return GreedyPolicy(q)

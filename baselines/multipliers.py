@@ -50,14 +50,15 @@ def penalised_reward(reward, cost, penalty: float, offset: float = 0.0):
     return reward - penalty * (cost - offset)
 
 
-def _check_finite(name: str, value: float) -> float:
+def check_finite(name: str, value: float) -> float:
+    """``float(value)``; ValueError naming ``name`` if it is NaN or infinite."""
     value = float(value)
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite, got {value}")
     return value
 
 
-class _LearnedMultiplier:
+class LearnedMultiplier:
     """What the learned rules share: the bounds' validation and the current λ."""
 
     def _init_bounds(self, limit: float, initial: float, max_value: float) -> None:
@@ -72,7 +73,7 @@ class _LearnedMultiplier:
         return self._value
 
 
-class RCPOMultiplier(_LearnedMultiplier):
+class RCPOMultiplier(LearnedMultiplier):
     """RCPO's multiplier: projected gradient ascent on the Lagrangian (Tessler et al. 2019, Eq. 7 and Algorithm 1).
 
         λ ← Γ_λ[λ + η_λ · (Ĵ_C − α)],   Γ_λ(x) = clip(x, 0, λ_max)
@@ -88,66 +89,15 @@ class RCPOMultiplier(_LearnedMultiplier):
             ValueError: for a negative limit, learning rate or bound, or an initial value outside [0, max_value].
         """
         for name, v in (("limit", limit), ("multiplier_lr", learning_rate), ("multiplier_max", max_value)):
-            if _check_finite(name, v) < 0:
+            if check_finite(name, v) < 0:
                 raise ValueError(f"{name} must be >= 0, got {v}")
         self._init_bounds(limit, initial, max_value)
         self.learning_rate = float(learning_rate)
 
     def update(self, measured_constraint: float) -> float:
         """One projected ascent step from the measured constraint Ĵ_C."""
-        measured = _check_finite("measured constraint", measured_constraint)
+        measured = check_finite("measured constraint", measured_constraint)
         self._value = min(max(self._value + self.learning_rate * (measured - self.limit), 0.0), self.max_value)
-        return self._value
-
-
-class PIDMultiplier(_LearnedMultiplier):
-    """PID Lagrangian multiplier (Stooke, Achiam, Abbeel, ICML 2020, Algorithm 2).
-
-    "Responsive Safety in Reinforcement Learning by PID Lagrangian Methods". With the violation Δ_k = Ĵ_C,k − α of
-    update k and the cost's rise ∂_k = (Ĵ_C,k − Ĵ_C,k−1)_+ (Ĵ_C,0 = 0, as in the paper):
-
-        I_k = (I_{k−1} + Δ_k)_+,   λ_k = clip(K_P·Δ_k + K_I·I_k + K_D·∂_k, 0, λ_max)
-
-    The integral term alone (K_P = K_D = 0) is RCPO's projected ascent with η_λ = K_I (while λ stays below λ_max:
-    the integral is not clipped at the cap, as in the paper); the proportional term reacts
-    to the current violation and damps the integral's overshoot, the derivative term to a rising cost. λ starts at
-    ``initial`` (I_0 = initial / K_I when K_I > 0).
-    """
-
-    def __init__(
-        self, limit: float, kp: float, ki: float, kd: float, initial: float = 0.0, max_value: float = 1000.0
-    ) -> None:
-        """Create the rule.
-
-        Raises:
-            ValueError: for a negative or non-finite limit, gain or bound, or an initial value outside
-                [0, max_value] (or above 0 without an integral gain to hold it).
-        """
-        for name, v in (
-            ("limit", limit),
-            ("pid_kp", kp),
-            ("pid_ki", ki),
-            ("pid_kd", kd),
-            ("multiplier_max", max_value),
-        ):
-            if _check_finite(name, v) < 0:
-                raise ValueError(f"{name} must be >= 0, got {v}")
-        self._init_bounds(limit, initial, max_value)
-        if initial > 0 and ki == 0:
-            raise ValueError(f"multiplier_init {initial} needs pid_ki > 0 (the integral term holds the initial λ)")
-        self.kp, self.ki, self.kd = float(kp), float(ki), float(kd)
-        self.integral = float(initial) / self.ki if self.ki > 0 else 0.0
-        self.previous = 0.0
-
-    def update(self, measured_constraint: float) -> float:
-        """One PID step from the measured constraint Ĵ_C."""
-        measured = _check_finite("measured constraint", measured_constraint)
-        error = measured - self.limit
-        self.integral = max(self.integral + error, 0.0)
-        rise = max(measured - self.previous, 0.0)
-        self.previous = measured
-        raw = self.kp * error + self.ki * self.integral + self.kd * rise
-        self._value = min(max(raw, 0.0), self.max_value)
         return self._value
 
 
@@ -160,7 +110,7 @@ class FixedMultiplier:
         Raises:
             ValueError: for a negative or non-finite penalty.
         """
-        if _check_finite("penalty", penalty) < 0:
+        if check_finite("penalty", penalty) < 0:
             raise ValueError(f"penalty must be >= 0, got {penalty}")
         self._value = float(penalty)
 
@@ -171,35 +121,119 @@ class FixedMultiplier:
 
     def update(self, measured_constraint: float) -> float:
         """Validate the measurement (a NaN is still an error) and keep λ."""
-        _check_finite("measured constraint", measured_constraint)
+        check_finite("measured constraint", measured_constraint)
         return self._value
 
 
-ALGORITHMS = {
-    "rcpo": "learned λ: projected gradient ascent on the constraint violation (RCPO)",
-    "lagrange": "learned λ as rcpo, penalty λ·C(τ) on the whole trajectory (the paper's Lagrange baseline)",
-    "fixed": "fixed λ = --set penalty=x (reward shaping)",
-    "unconstrained": "λ = 0",
-    "do-nothing": "no training: the zero action on every step (a reference point for continuous-action tasks)",
-}
+LEARNING_SETTINGS = ("multiplier_lr", "multiplier_lr_relative", "limit_margin", "multiplier_init", "multiplier_max")
 
 
-LEARNED = frozenset({"rcpo", "lagrange"})  # rules whose λ moves; the others never read the limit
-TRAJECTORY_PENALTY = frozenset({"lagrange"})  # the learner penalises C(τ) of each whole episode, not each step
+class Algorithm:
+    """An algorithm plug-in: a multiplier rule and what it reads (registered in `baselines.registry.ALGORITHMS`).
 
+    A subclass sets the class attributes below and implements `multiplier`; its docstring's first line is its
+    description in ``rcpo-bench algorithms``.
 
-def make_multiplier(
-    algo: str, *, limit: float, penalty: float, learning_rate: float, initial: float, max_value: float
-) -> Multiplier:
-    """Build the multiplier rule named ``algo`` (a key of `ALGORITHMS`).
-
-    Raises:
-        ValueError: for an unknown rule, naming the known ones.
+    Attributes:
+        learned: λ moves (the rule reads the limit); its runs are scored at their own limit only.
+        penalty: ``step`` (the learner trains on ``r − λ·c`` per step) or ``trajectory`` (a penalty λ·C(τ) on each
+            whole episode; only learners that list it in ``penalties`` run it).
+        trains: false for a policy that is not trained (``do-nothing``): `untrained_policy` gives it.
+        reads: the run settings of `benchmark.config.RunConfig` the rule uses, among ``penalty`` and
+            `LEARNING_SETTINGS`; the others are left out of the run's config hash.
+        Params: a dataclass of the rule's own settable parameters (``--set`` keys; it validates itself and names
+            the bad key and value), or None.
     """
-    if algo in LEARNED:
-        return RCPOMultiplier(limit, learning_rate, initial, max_value)
-    if algo == "fixed":
-        return FixedMultiplier(penalty)
-    if algo in ("unconstrained", "do-nothing"):
+
+    learned: bool = False
+    penalty: str = "step"
+    trains: bool = True
+    reads: tuple[str, ...] = ()
+    Params: type | None = None
+
+    @classmethod
+    def description(cls) -> str:
+        """The first line of the docstring."""
+        return (cls.__doc__ or cls.__name__).strip().splitlines()[0]
+
+    @staticmethod
+    def multiplier(run, params) -> Multiplier:
+        """The rule for one run: ``run`` is its `benchmark.config.RunConfig`, ``params`` its `Params` (or None)."""
+        raise NotImplementedError
+
+    @staticmethod
+    def check(run) -> None:
+        """Refuse a run the rule cannot serve (ValueError naming the setting); the default accepts all."""
+
+
+class RCPO(Algorithm):
+    """Learned λ: projected gradient ascent on the constraint violation (RCPO)."""
+
+    learned, reads = True, LEARNING_SETTINGS
+
+    @staticmethod
+    def multiplier(run, params) -> Multiplier:
+        """`RCPOMultiplier` toward α·(1 − limit_margin) with the run's η_λ, initial value and cap."""
+        return RCPOMultiplier(
+            run.multiplier_target, run.multiplier_learning_rate, run.multiplier_init, run.multiplier_max
+        )
+
+
+class Lagrange(RCPO):
+    """Learned λ as rcpo, penalty λ·C(τ) on the whole trajectory (the paper's Lagrange baseline)."""
+
+    penalty = "trajectory"
+
+
+class Fixed(Algorithm):
+    """Fixed λ = --set penalty=x (reward shaping)."""
+
+    reads = ("penalty",)
+
+    @staticmethod
+    def multiplier(run, params) -> Multiplier:
+        """`FixedMultiplier` at the run's penalty."""
+        return FixedMultiplier(run.penalty)
+
+
+class Unconstrained(Algorithm):
+    """λ = 0."""
+
+    @staticmethod
+    def multiplier(run, params) -> Multiplier:
+        """`FixedMultiplier` at 0."""
         return FixedMultiplier(0.0)
-    raise ValueError(f"unknown algorithm {algo!r} (known: {', '.join(ALGORITHMS)})")
+
+
+class DoNothing(Unconstrained):
+    """No training: the zero action on every step (a reference point for continuous-action tasks)."""
+
+    trains = False
+
+    @staticmethod
+    def check(run) -> None:
+        """The task's action box must contain 0."""
+        from gymnasium import spaces
+
+        from tasks.registry import observation_action_spaces
+
+        act = observation_action_spaces(run.task)[1]
+        if not (isinstance(act, spaces.Box) and (act.low <= 0).all() and (act.high >= 0).all()):
+            raise ValueError(f"algorithm 'do-nothing' needs an action box containing 0; {run.task} has {act}")
+
+    @staticmethod
+    def untrained_policy(run):
+        """The zero action (`baselines.learner.ZeroPolicy`)."""
+        from baselines.learner import ZeroPolicy
+        from tasks.registry import observation_action_spaces
+
+        return ZeroPolicy(observation_action_spaces(run.task)[1].shape)
+
+
+def __getattr__(name: str):
+    # Transitional: the report modules still import LEARNED; `baselines.registry.learned` is the API.
+    if name == "LEARNED":
+        from baselines import registry
+
+        return frozenset(n for n in registry.ALGORITHMS if registry.algorithm(n).learned)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -29,12 +29,13 @@ the action box, ``dones`` = terminated or truncated, ``extras["time_outs"]`` = t
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import torch
 
-from baselines.multipliers import Multiplier
+from baselines.constraints import ConstraintTracker
+from baselines.learner import MODEL_FILE, Learner, Policy, TrainingRun, check_fields
 
 
 @dataclasses.dataclass
@@ -91,10 +92,9 @@ class PPOConfig:
 
     def __post_init__(self):
         """Refuse combinations rsl-rl would silently override (the message names the key and the value)."""
-        if self.schedule not in ("adaptive", "fixed"):
-            raise ValueError(f"schedule={self.schedule!r} must be 'adaptive' or 'fixed'")
-        if self.std_type not in ("scalar", "log"):
-            raise ValueError(f"std_type={self.std_type!r} must be 'scalar' or 'log'")
+        positive = ("num_envs", "num_steps_per_env", "num_learning_epochs", "num_mini_batches", "hidden", "layers")
+        choices = {"schedule": ("adaptive", "fixed"), "std_type": ("scalar", "log")}
+        check_fields(self, positive=positive, fractions=("gamma", "lam"), choices=choices)
         if self.schedule == "adaptive" and (self.lr_decay or self.critic_learning_rate):
             key = "lr_decay=true" if self.lr_decay else f"critic_learning_rate={self.critic_learning_rate!r}"
             raise ValueError(f"{key} needs schedule='fixed' (rsl-rl's adaptive schedule sets one step for all)")
@@ -159,28 +159,86 @@ class ReturnScaler:
         self.count = total
 
 
-def train_ppo(
-    vec,
-    multiplier: Multiplier,
-    cfg: PPOConfig,
-    *,
-    steps: int,
-    seed: int,
-    constraint: str,
-    max_episode_length: int,
-    log: Callable[[dict], None],
-    penalty_offset: float = 0.0,
-):
-    """Train on a batched task for ``steps`` env steps (whole iterations); return the runner (its ``alg`` inside).
-
-    ``penalty_offset``: see `baselines.multipliers.penalised_reward`.
-    """
+def train_ppo(vec, tracker: ConstraintTracker, cfg: PPOConfig, *, steps: int, seed: int, max_episode_length: int):
+    """Train on a batched task for ``steps`` env steps (whole iterations); return the runner (its ``alg`` inside)."""
     from baselines.rsl_ppo import RslVecEnv, make_runner  # rsl-rl (and tensordict) take seconds to import
 
     torch.manual_seed(seed)
     env = RslVecEnv(vec, max_episode_length, action_scaling=cfg.action_scaling)
     iterations = max(1, steps // (cfg.num_envs * cfg.num_steps_per_env))
-    runner = make_runner(env, cfg, {"multiplier": multiplier, "constraint": constraint, "log": log})
-    runner.alg.configure(cfg, iterations, penalty_offset)
+    runner = make_runner(env, cfg)
+    runner.alg.attach(tracker, cfg, iterations)
     runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=False)
     return runner
+
+
+class PPOPolicy(Policy):
+    """The Gaussian policy of rsl-rl's actor: ``stochastic`` samples it, ``deterministic`` is its mean action.
+
+    The stochastic policy is the one trained and constrained; the mean action is evaluated too (robotics papers).
+    With ``action_scaling`` the actions are mapped from [−1, 1]^m onto the task's box, as in training.
+    """
+
+    modes = ("stochastic", "deterministic")
+
+    def __init__(self, runner, cfg: PPOConfig, box):
+        self.runner, self.cfg = runner, cfg
+        self.actor = runner.alg.get_policy()
+        self.low, self.high = box.low.astype(np.float32), box.high.astype(np.float32)
+
+    def seed(self, seed: int) -> None:
+        """Seed torch's global generator: rsl-rl's Gaussian samples from it."""
+        torch.manual_seed(seed)
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, mode: str) -> np.ndarray:
+        """Sampled (``stochastic``) or mean (``deterministic``) actions."""
+        from tensordict import TensorDict
+
+        batch = TensorDict({"policy": torch.as_tensor(obs, dtype=torch.float32)}, batch_size=[len(obs)])
+        actions = self.actor(batch, stochastic_output=mode == "stochastic").numpy()
+        return scale_actions(actions, self.low, self.high) if self.cfg.action_scaling else actions
+
+    def save(self, directory: Path) -> None:
+        """rsl-rl's checkpoint (actor, critic, optimizer)."""
+        from benchmark.store import atomic_path
+
+        with atomic_path(directory / MODEL_FILE) as tmp:
+            self.runner.save(str(tmp))
+
+
+class PPO(Learner):
+    """The PPO learner plug-in: rsl-rl-lib's PPO with `RCPOPPO`'s two changes (continuous action boxes)."""
+
+    Config = PPOConfig
+
+    @staticmethod
+    def check_spaces(observation_space, action_space) -> str | None:
+        """A continuous (Box) action space."""
+        from gymnasium import spaces
+
+        return None if isinstance(action_space, spaces.Box) else "needs a continuous (Box) action space"
+
+    def period_env_steps(self) -> int:
+        """Env steps per update period."""
+        return self.config.num_envs * self.config.num_steps_per_env
+
+    def train(self, run: TrainingRun) -> PPOPolicy:
+        """`train_ppo` on the run's env."""
+        cfg = self.config
+        vec = run.make_env(cfg.num_envs)
+        tracker = run.tracker(cfg.num_envs, cfg.gamma)
+        runner = train_ppo(vec, tracker, cfg, steps=run.steps, seed=run.seed, max_episode_length=run.max_episode_steps)
+        return PPOPolicy(runner, cfg, vec.env.single_action_space)
+
+    def load(self, directory: Path, task: str) -> PPOPolicy:
+        """The saved actor (with its observation normaliser), in a one-copy runner of the task."""
+        import tasks
+        from baselines.rsl_ppo import RslVecEnv, make_runner
+
+        cfg = dataclasses.replace(self.config, num_envs=1)
+        vec = tasks.make_vec(task, 1, seed=0)
+        env = RslVecEnv(vec, tasks.get_spec(task).max_episode_steps, action_scaling=cfg.action_scaling)
+        runner = make_runner(env, cfg)
+        runner.load(str(Path(directory) / MODEL_FILE), load_cfg={"actor": True}, map_location="cpu")
+        return PPOPolicy(runner, cfg, vec.env.single_action_space)

@@ -6,17 +6,13 @@ would pay.
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
-
 import numpy as np
 import torch
 from rsl_rl.algorithms import PPO
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from baselines.constraints import episode_constraint
-from baselines.multipliers import Multiplier, penalised_reward
+from baselines.constraints import ConstraintTracker
 from baselines.ppo import PPOConfig, ReturnScaler, scale_actions
 
 
@@ -74,41 +70,26 @@ class RslVecEnv(VecEnv):
 class RCPOPPO(PPO):
     """rsl-rl PPO that stores ``r − λ·c`` and moves λ once per iteration (module docstring: the equations).
 
-    Args:
-        multiplier: the rule of λ (`baselines.multipliers`); frozen for ``fixed`` / ``unconstrained``.
-        constraint: the task's constraint kind (``mean``, ``discounted``, ``probability``, ``sum``).
-        log: called once per iteration with a metrics row (raw reward and raw cost), or None.
-        *args, **kwargs: rsl-rl PPO's own arguments.
+    rsl-rl builds it from plain config data (its config dict is deep-copied, so live objects must not travel in
+    it); `attach` then gives it the run's `baselines.constraints.ConstraintTracker` (which holds the multiplier
+    and the metrics logger) and our PPO options. Until attached it trains as plain rsl-rl PPO would.
     """
 
-    def __init__(self, *args, multiplier: Multiplier, constraint: str, log: Callable[[dict], None] | None = None,
-                 **kwargs):  # fmt: skip
+    def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        self.multiplier = multiplier
-        self.constraint = constraint
-        self.log = log
-        n = self.storage.num_envs
-        self._ep = {k: np.zeros(n) for k in ("return", "cost", "disc_cost")}
-        self._ep_length = np.zeros(n, dtype=np.int64)
-        self._discount = np.ones(n)  # γ^t of each copy's current step
-        self._finished: dict[str, list] = {"return": [], "cost": [], "disc_cost": [], "length": []}
-        self._step_cost_sum, self._steps = 0.0, 0
+        self.tracker: ConstraintTracker | None = None
         self._iteration = 0
-        self._iterations = 0  # the run's length, known to `configure`; used by the linear step decay
+        self._iterations = 0  # the run's length, known to `attach`; used by the linear step decay
         self._base_lrs: list[float] = []
         self._scaler: ReturnScaler | None = None
-        self.penalty_offset = 0.0
-        self._start = time.perf_counter()
 
-    def configure(self, cfg: PPOConfig, iterations: int, penalty_offset: float = 0.0) -> None:
-        """Apply our PPO options once rsl-rl has built the algorithm (its config dict stays plain data).
+    def attach(self, tracker: ConstraintTracker, cfg: PPOConfig, iterations: int) -> None:
+        """Attach the run's tracker and apply our PPO options once rsl-rl has built the algorithm.
 
         A separate critic step rebuilds the optimizer with one parameter group each for actor and critic; the
-        linear decay needs the run's number of iterations; return normalisation starts its running statistics;
-        ``penalty_offset`` is the offset of `baselines.multipliers.penalised_reward` (α for the ``lagrangian``
-        shape of a ``mean`` constraint, else 0).
+        linear decay needs the run's number of iterations; return normalisation starts its running statistics.
         """
-        self.penalty_offset = float(penalty_offset)
+        self.tracker = tracker
         if cfg.critic_learning_rate:
             self.optimizer = torch.optim.Adam(
                 [
@@ -121,39 +102,20 @@ class RCPOPPO(PPO):
         if cfg.return_normalization:
             self._scaler = ReturnScaler(self.storage.num_envs, self.gamma)
 
+    @property
+    def multiplier(self):
+        """The run's multiplier rule (the tracker's: the one object the runner holds too)."""
+        return self.tracker.multiplier
+
     def process_env_step(self, obs, rewards, dones, extras) -> None:
         """Store ``r − λ·(c − offset)`` (out of place: the runner keeps the raw reward); track raw episode stats."""
         cost = extras["cost"]
-        penalised = penalised_reward(rewards, cost, self.multiplier.value, self.penalty_offset)
+        penalised = self.tracker.penalised(rewards, cost)
         if self._scaler is not None:
             scaled = self._scaler(penalised.numpy().astype(np.float64), dones.numpy().astype(bool))
             penalised = torch.from_numpy(scaled.astype(np.float32))
         super().process_env_step(obs, penalised, dones, extras)
-        c = cost.numpy()
-        self._ep["disc_cost"] += self._discount * c
-        self._discount *= self.gamma
-        self._ep["return"] += rewards.numpy()
-        self._ep["cost"] += c
-        self._ep_length += 1
-        self._step_cost_sum += float(c.sum())
-        self._steps += c.size
-        done = dones.numpy().astype(bool)
-        if done.any():
-            for key in ("return", "cost", "disc_cost"):
-                self._finished[key].extend(self._ep[key][done])
-                self._ep[key][done] = 0.0
-            self._finished["length"].extend(self._ep_length[done])
-            self._ep_length[done] = 0
-            self._discount[done] = 1.0
-
-    def constraint_estimate(self) -> float:
-        """Ĵ_C of this iteration's rollout (NaN when a per-episode kind has no finished episode)."""
-        if self.constraint == "mean":
-            return self._step_cost_sum / max(self._steps, 1)
-        f = self._finished
-        if not f["cost"]:
-            return float("nan")
-        return float(episode_constraint(self.constraint, f["cost"], f["disc_cost"], f["length"]).mean())
+        self.tracker.step(rewards.numpy(), cost.numpy(), dones.numpy().astype(bool), f"iteration {self._iteration}")
 
     def update(self) -> dict[str, float]:
         """PPO's update on the stored penalised rollout, then one multiplier step (slow timescale)."""
@@ -163,39 +125,19 @@ class RCPOPPO(PPO):
                 group["lr"] = base * frac
             self.learning_rate = self.optimizer.param_groups[0]["lr"]
         losses = super().update()
-        estimate = self.constraint_estimate()
-        if np.isfinite(estimate):
-            self.multiplier.update(estimate)
         self._iteration += 1
-        f = self._finished
-        n_eps = len(f["return"])
-        row = {
-            "env_steps": self._iteration * self.storage.num_envs * self.storage.num_transitions_per_env,
-            "wall_s": round(time.perf_counter() - self._start, 3),
-            "ep_return": float(np.mean(f["return"])) if n_eps else float("nan"),
-            "ep_cost": float(np.mean(f["cost"])) if n_eps else float("nan"),
-            "ep_length": float(np.mean(f["length"])) if n_eps else float("nan"),
-            "multiplier": self.multiplier.value,
-            "constraint_estimate": estimate,
-            "episodes": n_eps,
-            "step_cost": self._step_cost_sum / max(self._steps, 1),
-            **{f"{k}_loss": float(v) for k, v in losses.items()},
-        }
-        for v in f.values():
-            v.clear()
-        self._step_cost_sum, self._steps = 0.0, 0
-        if self.log is not None:
-            self.log(row)
-        return {**losses, "multiplier": self.multiplier.value}
+        env_steps = self._iteration * self.storage.num_envs * self.storage.num_transitions_per_env
+        self.tracker.end_period(env_steps, **{f"{k}_loss": float(v) for k, v in losses.items()})
+        return {**losses, "multiplier": self.tracker.penalty}
 
 
-def make_runner(env: RslVecEnv, cfg: PPOConfig, algorithm: dict):
-    """rsl-rl's ``OnPolicyRunner`` on ``env`` with ``RCPOPPO`` (or ``algorithm["class_name"]``), logging off."""
+def make_runner(env: RslVecEnv, cfg: PPOConfig, class_name: str = "baselines.rsl_ppo:RCPOPPO"):
+    """rsl-rl's ``OnPolicyRunner`` on ``env`` with ``RCPOPPO`` (or ``class_name``), logging off; plain config."""
     import contextlib
     import io
 
     from rsl_rl.runners import OnPolicyRunner
 
-    train_cfg = cfg.runner_config({"class_name": "baselines.rsl_ppo:RCPOPPO", **algorithm})
+    train_cfg = cfg.runner_config({"class_name": class_name})
     with contextlib.redirect_stdout(io.StringIO()):  # it prints the networks; the manifest has the config
         return OnPolicyRunner(env, train_cfg, log_dir=None, device="cpu")

@@ -64,13 +64,12 @@ def env_only(task: str, num_envs: int, steps_per_env: int, seed: int) -> float:
 
 def training(task: str, steps: int, seed: int, overrides: dict) -> float:
     """Env steps per second of the task's RCPO training loop, between its first and last metrics rows."""
-    import tasks
     from benchmark.config import resolve
-    from benchmark.runner import _train, run_multiplier
+    from benchmark.runner import train
 
     cfg = resolve(task, "rcpo", {**overrides, "seed": seed, "steps": steps})
     rows: list[dict] = []
-    _train(cfg, tasks.get_spec(task), run_multiplier(cfg), rows.append)
+    train(cfg, rows.append)
     if len(rows) < 2:
         raise ValueError(f"{task}: {steps} steps give {len(rows)} metrics row(s); need 2 to time (raise --steps)")
     return (rows[-1]["env_steps"] - rows[0]["env_steps"]) / (rows[-1]["wall_s"] - rows[0]["wall_s"])
@@ -78,18 +77,14 @@ def training(task: str, steps: int, seed: int, overrides: dict) -> float:
 
 def measure_task(task: str, steps: int | None, repetitions: int, overrides: dict) -> float:
     """Print both throughputs per repetition and their medians; return the median ratio."""
+    from baselines import registry
     from benchmark.config import resolve
 
     cfg = resolve(task, "rcpo", overrides)
-    p = cfg.learner_params
-    num_envs = p["num_envs"]
-    # Vector steps per metrics row: PPO's is an iteration, A2C's `period` updates of n_steps, DQN's `period` steps.
-    per_row = {
-        "ppo": lambda: p["num_steps_per_env"],
-        "a2c": lambda: p["period"] * p["n_steps"],
-        "dqn": lambda: p["period"],
-    }
-    period_steps = num_envs * per_row[cfg.learner]()
+    cls = registry.learner(cfg.learner)
+    learner = cls(cls.Config(**cfg.learner_params))
+    num_envs = learner.config.num_envs
+    period_steps = learner.period_env_steps()
     steps = steps or 11 * period_steps  # ten timed periods
     per_env = max(1, steps // num_envs)
     print(f"{task} ({cfg.learner}, {num_envs} envs): {steps:,} env steps per measurement, {repetitions} repetitions "

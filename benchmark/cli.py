@@ -52,7 +52,7 @@ def _fail(message: str, code: int = BAD_INPUT) -> int:
 def cmd_list(args) -> int:
     """Print the registered tasks and the algorithms."""
     import tasks
-    from baselines.multipliers import ALGORITHMS
+    from baselines import registry
 
     rows = [(s.id, s.domain, s.constraint, f"{s.limit:g}", s.learner, s.description) for s in tasks.list_tasks()]
     widths = [max(len(r[i]) for r in [("id", "domain", "constraint", "limit", "learner", ""), *rows]) for i in range(5)]
@@ -62,8 +62,11 @@ def cmd_list(args) -> int:
     for r in rows:
         print("  " + "  ".join(v.ljust(w) for v, w in zip(r[:5], widths, strict=True)) + "  " + r[5])
     print("Algorithms:")
-    for name, text in ALGORITHMS.items():
-        print(f"  {name:<14}{text}")
+    for name in registry.ALGORITHMS:
+        print(f"  {name:<14}{registry.algorithm(name).description()}")
+    print("Learners:")
+    for name in registry.LEARNERS:
+        print(f"  {name:<14}{registry.learner(name).__doc__.strip().splitlines()[0]}")
     return 0
 
 

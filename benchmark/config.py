@@ -17,13 +17,10 @@ from collections.abc import Mapping
 from typing import Any
 
 import tasks
-from baselines.a2c import A2CConfig
-from baselines.dqn import DQNConfig
-from baselines.multipliers import ALGORITHMS, LEARNED, PENALTY_SHAPES, TRAJECTORY_PENALTY
-from baselines.ppo import PPOConfig
+from baselines import registry
+from baselines.learner import ParamError
+from baselines.multipliers import LEARNING_SETTINGS, PENALTY_SHAPES
 from tasks.registry import hyperparameters, observation_action_spaces
-
-LEARNERS: dict[str, type] = {"a2c": A2CConfig, "dqn": DQNConfig, "ppo": PPOConfig}
 
 
 class ConfigError(ValueError):
@@ -36,7 +33,7 @@ class RunConfig:
 
     Attributes:
         task: registered task id.
-        algo: multiplier rule (``rcpo``, ``lagrange``, ``fixed``, ``unconstrained``).
+        algo: algorithm, a name of `baselines.registry.ALGORITHMS` (``rcpo``, ``pid``, ``fixed``, ...).
         seed: seeds the env, the network initialisation and the action sampling.
         steps: training budget in env steps.
         limit: α of the constraint ``J_C ≤ α`` (default: the task's).
@@ -50,11 +47,13 @@ class RunConfig:
             wrong side about half the time; feasibility is always judged against α itself.
         multiplier_init: λ at the start of ``rcpo`` (the paper starts at 0).
         multiplier_max: λ_max, the upper end of the projection of ``rcpo``.
-        learner: ``a2c`` or ``ppo`` (default: the task's).
+        learner: a name of `baselines.registry.LEARNERS` (default: the task's).
         eval_episodes: Monte-Carlo evaluation episodes of the final policy (``eval.csv``), at least 1.
         penalty_shape: ``classic``, the paper's ``r − λ·c``, or ``lagrangian``, ``r − λ·(c − α)`` for ``mean``
             constraints, whose episode sum is the constraint's Lagrangian (`baselines.multipliers.penalised_reward`).
         learner_params: hyperparameters of the learner, over its defaults and the task's.
+        algo_params: the algorithm's own parameters (its ``Params``, e.g. the PID gains); left out of the hash
+            when empty, so adding the field kept the hashes of the runs made before it.
         task_spec: the task's definition the run was made with (`tasks.registry.TaskSpec.definition`: entry
             points, env kwargs, constraint, default limit, time limit), filled in by `resolve`. It is in the hash,
             so changing a task's definition makes new runs instead of reusing those of the old task.
@@ -76,6 +75,7 @@ class RunConfig:
     penalty_shape: str = "classic"
     learner_params: dict[str, Any] = dataclasses.field(default_factory=dict)
     task_spec: dict[str, Any] = dataclasses.field(default_factory=dict)
+    algo_params: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
     def label(self) -> str:
@@ -89,16 +89,14 @@ class RunConfig:
         """The config that defines the run's outcome, with types normalised (what the hash covers)."""
         d = dataclasses.asdict(self)
         d["learner_params"] = dict(sorted(d["learner_params"].items()))
-        if self.algo == "do-nothing":  # nothing is trained: only the task, the seed and the evaluation matter
+        algorithm = registry.algorithm(self.algo)
+        if not algorithm.trains:  # nothing is trained: only the task, the seed and the evaluation matter
             d.update(learner=None, learner_params={}, steps=None, penalty_shape=None)
-        if self.algo not in LEARNED:  # a frozen multiplier never reads these
-            d.update(
-                multiplier_lr=None,
-                multiplier_lr_relative=None,
-                limit_margin=None,
-                multiplier_init=None,
-                multiplier_max=None,
-            )
+        d.update({k: None for k in LEARNING_SETTINGS if k not in algorithm.reads})  # settings the rule never reads
+        if d["algo_params"]:
+            d["algo_params"] = dict(sorted(d["algo_params"].items()))
+        else:
+            del d["algo_params"]
         return d
 
     @property
@@ -127,7 +125,7 @@ class RunConfig:
         return hashlib.sha256(blob.encode()).hexdigest()[:10]
 
 
-_NOT_SETTABLE = ("task", "algo", "learner_params", "task_spec")
+_NOT_SETTABLE = ("task", "algo", "learner_params", "task_spec", "algo_params")
 _RUN_TYPES = {k: v for k, v in typing.get_type_hints(RunConfig).items() if k not in _NOT_SETTABLE}
 
 
@@ -180,7 +178,8 @@ def resolve(
 ) -> RunConfig:
     """Build and validate the full config of a run: defaults < task (``TaskSpec``) < ``overrides``.
 
-    Each override key is a `RunConfig` field or a hyperparameter of the run's learner.
+    Each override key is a `RunConfig` field, a hyperparameter of the run's learner or a parameter of its
+    algorithm (the ``Params`` of its plug-in).
 
     Args:
         task: registered task id.
@@ -197,8 +196,9 @@ def resolve(
         spec = tasks.get_spec(task)
     except tasks.TaskError as e:
         raise ConfigError(str(e)) from None
-    if algo not in ALGORITHMS:
-        raise ConfigError(f"unknown algorithm {algo!r} (known: {', '.join(ALGORITHMS)})")
+    if algo not in registry.ALGORITHMS:
+        raise ConfigError(f"unknown algorithm {algo!r} (known: {', '.join(registry.ALGORITHMS)})")
+    algorithm = registry.algorithm(algo)
     overrides = dict(overrides or {})
     learner = {**spec.run_params, **overrides}.get("learner", spec.learner)
     # The spec's run settings are its default learner's; another learner takes its own from the data file.
@@ -208,13 +208,20 @@ def resolve(
     def where(key: str) -> str:
         return known.get(key, source)
 
-    if learner not in LEARNERS:
-        raise ConfigError(f"{where('learner')}: unknown learner {learner!r} (known: {', '.join(LEARNERS)})")
-    _check_spaces(task, learner, where("learner"))
+    if learner not in registry.LEARNERS:
+        known_learners = ", ".join(registry.LEARNERS)
+        raise ConfigError(f"{where('learner')}: unknown learner {learner!r} (known: {known_learners})")
+    learner_cls = registry.learner(learner)
+    obs_space, act_space = observation_action_spaces(task)
+    needs = learner_cls.check_spaces(obs_space, act_space)
+    if needs is not None:
+        raise ConfigError(f"{where('learner')}: learner {learner!r} {needs}; {task} has {obs_space} / {act_space}")
     merged = {**run_params, **overrides}
-    learner_fields = typing.get_type_hints(LEARNERS[learner])
+    learner_fields = typing.get_type_hints(learner_cls.Config)
+    algo_fields = typing.get_type_hints(algorithm.Params) if algorithm.Params is not None else {}
     run_kwargs: dict[str, Any] = {"learner": learner}
     learner_params: dict[str, Any] = {}
+    algo_params: dict[str, Any] = {}
     # The spec's hyperparameters are its default learner's; another learner takes its own from the data file.
     task_learner_params = spec.learner_params if learner == spec.learner else hyperparameters(task, learner)[1]
     for key, value in task_learner_params.items():
@@ -226,8 +233,10 @@ def resolve(
             run_kwargs[key] = coerce(key, value, _RUN_TYPES[key], where(key))
         elif key in learner_fields:
             learner_params[key] = coerce(key, value, learner_fields[key], where(key))
+        elif key in algo_fields:
+            algo_params[key] = coerce(key, value, algo_fields[key], where(key))
         else:
-            allowed = sorted([*_RUN_TYPES, *learner_fields])
+            allowed = sorted([*_RUN_TYPES, *learner_fields, *algo_fields])
             raise ConfigError(
                 f"{where(key)}: unknown key {key!r} for learner {learner!r} (allowed: {', '.join(allowed)}; "
                 "rcpo-bench run --help lists them)"
@@ -235,45 +244,47 @@ def resolve(
     cfg = RunConfig(task=task, algo=algo, learner_params=learner_params, task_spec=spec.definition(), **run_kwargs)
     if cfg.limit is None:
         cfg.limit = float(spec.limit)
-    _validate(cfg, where)
-    # Resolve the learner's full hyperparameters, so the manifest and the hash show every value used.
+    _validate(cfg, algorithm, learner_cls, where)
+    # Resolve the learner's full hyperparameters, so the manifest and the hash show every value used; the
+    # algorithm's likewise, when it has parameters.
+    cfg.learner_params = dataclasses.asdict(_build(learner_cls.Config, learner_params, where, source))
+    if algorithm.Params is not None:
+        cfg.algo_params = dataclasses.asdict(_build(algorithm.Params, algo_params, where, source))
     try:
-        cfg.learner_params = dataclasses.asdict(LEARNERS[learner](**learner_params))
-    except ValueError as e:  # the learner's own checks of combinations of keys
+        algorithm.check(cfg)
+    except ValueError as e:
         raise ConfigError(f"{source}: {e}") from None
     return cfg
 
 
+def _build(cls: type, params: dict[str, Any], where, source: str):
+    """``cls(**params)``, its own validation's error as a `ConfigError` naming where the bad key came from."""
+    try:
+        return cls(**params)
+    except ParamError as e:
+        raise ConfigError(f"{where(e.key)}: {e}") from None
+    except ValueError as e:  # checks of combinations of keys
+        raise ConfigError(f"{source}: {e}") from None
+
+
 def settable_keys() -> dict[str, dict[str, str]]:
-    """The ``--set`` keys: the run settings (``run``) and each learner's hyperparameters, with their types."""
+    """The ``--set`` keys: the run settings (``run``), each learner's hyperparameters and each algorithm's own."""
 
     def names(hints: dict[str, Any]) -> dict[str, str]:
         return {k: getattr(t, "__name__", str(t)).replace("NoneType", "None") for k, t in hints.items()}
 
     keys = {"run": names(_RUN_TYPES)}
-    keys["run"]["learner"] = " | ".join(LEARNERS)
-    for name, cls in LEARNERS.items():
-        keys[name] = names(typing.get_type_hints(cls))
+    keys["run"]["learner"] = " | ".join(registry.LEARNERS)
+    for name in registry.LEARNERS:
+        keys[name] = names(typing.get_type_hints(registry.learner(name).Config))
+    for name in registry.ALGORITHMS:
+        params = registry.algorithm(name).Params
+        if params is not None:
+            keys[name] = names(typing.get_type_hints(params))
     return keys
 
 
-def _check_spaces(task: str, learner: str, source: str) -> None:
-    """A2C here is tabular (one-hot observations, discrete actions); DQN needs discrete actions; PPO an action box."""
-    from gymnasium import spaces
-
-    obs, act = observation_action_spaces(task)
-    if learner == "a2c" and not (isinstance(obs, spaces.Discrete) and isinstance(act, spaces.Discrete)):
-        raise ConfigError(f"{source}: learner 'a2c' needs discrete observations and actions; {task} has {obs} / {act}")
-    if learner == "ppo" and not isinstance(act, spaces.Box):
-        raise ConfigError(f"{source}: learner 'ppo' needs a continuous (Box) action space; {task} has {act}")
-    if learner == "dqn" and not (isinstance(act, spaces.Discrete) and isinstance(obs, spaces.Discrete | spaces.Box)):
-        raise ConfigError(
-            f"{source}: learner 'dqn' needs discrete actions and a Discrete or Box observation; "
-            f"{task} has {obs} / {act}"
-        )
-
-
-def _validate(cfg: RunConfig, where) -> None:
+def _validate(cfg: RunConfig, algorithm, learner_cls, where) -> None:
     checks = [
         (cfg.limit >= 0, "limit", cfg.limit, "must be >= 0"),
         (cfg.seed >= 0, "seed", cfg.seed, "must be >= 0"),
@@ -292,12 +303,6 @@ def _validate(cfg: RunConfig, where) -> None:
     for ok, key, value, why in checks:
         if not ok:
             raise ConfigError(f"{where(key)}: {key}={value!r} {why}")
-    if cfg.algo == "do-nothing":
-        from gymnasium import spaces
-
-        act = observation_action_spaces(cfg.task)[1]
-        if not (isinstance(act, spaces.Box) and (act.low <= 0).all() and (act.high >= 0).all()):
-            raise ConfigError(f"algorithm 'do-nothing' needs an action box containing 0; {cfg.task} has {act}")
     if cfg.penalty_shape not in PENALTY_SHAPES:
         allowed = ", ".join(PENALTY_SHAPES)
         raise ConfigError(f"{where('penalty_shape')}: penalty_shape={cfg.penalty_shape!r} must be one of {allowed}")
@@ -307,7 +312,7 @@ def _validate(cfg: RunConfig, where) -> None:
             f"{where('penalty_shape')}: penalty_shape='lagrangian' is defined for mean constraints; "
             f"{cfg.task}'s is {constraint!r}"
         )
-    if cfg.algo in LEARNED and cfg.multiplier_lr_relative:
+    if "multiplier_lr_relative" in algorithm.reads and cfg.multiplier_lr_relative:
         if cfg.limit <= 0:
             where_ = where("multiplier_lr_relative")
             raise ConfigError(f"{where_}: multiplier_lr_relative=true needs limit > 0, got limit={cfg.limit!r}")
@@ -317,27 +322,20 @@ def _validate(cfg: RunConfig, where) -> None:
                 f"multiplier_lr_relative=true the step η_λ = multiplier_lr / limit = {cfg.multiplier_lr:g} / "
                 f"{cfg.limit:g} overflows; it must be finite"
             )
-    if cfg.algo in TRAJECTORY_PENALTY and cfg.learner != "a2c":
-        raise ConfigError(f"algorithm {cfg.algo!r} is implemented for the a2c learner only, not {cfg.learner!r}")
-    if cfg.algo == "fixed":
+    if algorithm.penalty not in learner_cls.penalties:
+        able = [n for n in registry.LEARNERS if algorithm.penalty in registry.learner(n).penalties]
+        raise ConfigError(
+            f"algorithm {cfg.algo!r} needs a learner with a {algorithm.penalty} penalty ({', '.join(able)}), "
+            f"not {cfg.learner!r}"
+        )
+    if "penalty" in algorithm.reads:
         if cfg.penalty is None:
-            raise ConfigError("algorithm 'fixed' needs a penalty: --set penalty=x (x >= 0)")
+            raise ConfigError(f"algorithm {cfg.algo!r} needs a penalty: --set penalty=x (x >= 0)")
         if cfg.penalty < 0:
             raise ConfigError(f"{where('penalty')}: penalty={cfg.penalty!r} must be >= 0")
     elif cfg.penalty is not None:
+        readers = [n for n in registry.ALGORITHMS if "penalty" in registry.algorithm(n).reads]
         raise ConfigError(
-            f"{where('penalty')}: penalty={cfg.penalty!r} applies only to algorithm 'fixed', not {cfg.algo!r}"
+            f"{where('penalty')}: penalty={cfg.penalty!r} applies only to algorithm {' or '.join(map(repr, readers))}, "
+            f"not {cfg.algo!r}"
         )
-    positive = {"num_envs", "n_steps", "hidden", "period", "num_steps_per_env", "num_learning_epochs", "layers"}
-    positive |= {"num_mini_batches", "buffer_size", "batch_size", "train_every", "target_update"}
-    for key, value in cfg.learner_params.items():
-        if key in positive and value <= 0:
-            raise ConfigError(f"{where(key)}: {key}={value!r} must be > 0")
-        if key in ("gamma", "lam") and not 0 < value <= 1:
-            raise ConfigError(f"{where(key)}: {key}={value!r} must be in (0, 1]")
-        if key in ("eps_start", "eps_end", "eps_fraction") and not 0 <= value <= 1:
-            raise ConfigError(f"{where(key)}: {key}={value!r} must be in [0, 1]")
-        if key == "schedule" and value not in ("adaptive", "fixed"):
-            raise ConfigError(f"{where(key)}: schedule={value!r} must be 'adaptive' or 'fixed'")
-        if isinstance(value, float) and value < 0:
-            raise ConfigError(f"{where(key)}: {key}={value!r} must be >= 0")

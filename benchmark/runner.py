@@ -20,16 +20,13 @@ import numpy as np
 import torch
 
 import tasks
-from baselines.a2c import train_a2c
-from baselines.constraints import episode_constraint
-from baselines.dqn import train_dqn
-from baselines.multipliers import TRAJECTORY_PENALTY, make_multiplier
-from baselines.ppo import scale_actions, train_ppo
+from baselines import registry
+from baselines.constraints import EpisodeAccumulator, constraint_estimate
+from baselines.learner import Policy, TrainingRun
 from benchmark import oracle
-from benchmark.config import LEARNERS, RunConfig
+from benchmark.config import RunConfig
 from benchmark.store import (
     CsvLog,
-    atomic_path,
     claim,
     environment_info,
     file_records,
@@ -40,7 +37,6 @@ from benchmark.store import (
     write_atomic,
     write_json_atomic,
 )
-from tasks.registry import observation_action_spaces
 
 METRIC_COLUMNS = [
     "env_steps",
@@ -95,121 +91,58 @@ def evaluate_episodes(task: str, act: Callable[[np.ndarray], np.ndarray], cfg: R
         return []
     env = tasks.make_vec(task, n, seed=cfg.seed + EVAL_SEED_OFFSET)
     obs = env.reset()
-    ret, cost, disc_cost, length = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
+    totals = EpisodeAccumulator(n, gamma)
     running = np.ones(n, dtype=bool)
     while running.any():
         obs, r, c, terminated, truncated, _ = env.step(act(obs))
-        ret += np.where(running, r, 0.0)
-        cost += np.where(running, c, 0.0)
-        disc_cost += np.where(running, gamma**length * c, 0.0)
-        length += running
+        totals.add(r, c, running)
         running &= ~(terminated | truncated)
-    return [
-        {
-            "return": float(ret[i]),
-            "cost": float(cost[i]),
-            "discounted_cost": float(disc_cost[i]),
-            "length": int(length[i]),
-        }
-        for i in range(n)
-    ]
+    ep = totals.pop(np.ones(n, dtype=bool))
+    keys = {"return": "return", "cost": "cost", "discounted_cost": "disc_cost"}
+    return [{**{k: float(ep[v][i]) for k, v in keys.items()}, "length": int(ep["length"][i])} for i in range(n)]
 
 
-def _train(cfg: RunConfig, spec, multiplier, log):
-    """Train with the run's learner; return ``(policies, save, final multiplier, gamma)`` of the final policy.
-
-    ``policies`` maps a name to ``act(obs) -> actions``; the first is the policy the run is scored on: the
-    ``stochastic`` policy of actor-critic learners (with ``deterministic``, its mean action, where it has one) or the
-    ``greedy`` policy of DQN.
-    """
-    learner_cfg = LEARNERS[cfg.learner](**cfg.learner_params)
-    if cfg.algo == "do-nothing":
-        return _do_nothing(cfg, learner_cfg.gamma)
-    common = {"steps": cfg.steps, "seed": cfg.seed, "constraint": spec.constraint, "log": log}
-    common["penalty_offset"] = cfg.penalty_offset
-    if cfg.learner == "ppo":
-        from tensordict import TensorDict
-
-        vec = tasks.make_vec(cfg.task, learner_cfg.num_envs, seed=cfg.seed)
-        runner = train_ppo(vec, multiplier, learner_cfg, max_episode_length=spec.max_episode_steps, **common)
-        actor = runner.alg.get_policy()
-        box = observation_action_spaces(cfg.task)[1]
-        low, high = box.low.astype(np.float32), box.high.astype(np.float32)
-        torch.manual_seed(cfg.seed + EVAL_SEED_OFFSET)  # the Gaussian's samples come from torch's global generator
-
-        def policy(stochastic: bool):
-            @torch.no_grad()
-            def act(obs):
-                batch = TensorDict({"policy": torch.as_tensor(obs, dtype=torch.float32)}, batch_size=[len(obs)])
-                actions = actor(batch, stochastic_output=stochastic).numpy()
-                return scale_actions(actions, low, high) if learner_cfg.action_scaling else actions
-
-            return act
-
-        def save(directory: Path) -> None:
-            with atomic_path(directory / "model.pt") as tmp:
-                runner.save(str(tmp))
-
-        # The stochastic policy is the one trained and constrained; its mean action is evaluated too (robotics papers).
-        policies = {"stochastic": policy(True), "deterministic": policy(False)}
-        return policies, save, runner.alg.multiplier.value, learner_cfg.gamma  # the runner holds a copy of the rule
-    env = tasks.make_vec(cfg.task, learner_cfg.num_envs, seed=cfg.seed)
-    if cfg.learner == "dqn":
-        q = train_dqn(env, multiplier, learner_cfg, **common)
-
-        @torch.no_grad()
-        def greedy(obs):
-            return q(torch.as_tensor(obs)).argmax(-1).numpy()
-
-        def save_q(directory: Path) -> None:
-            write_atomic(directory / "model.pt", lambda f: torch.save(q.state_dict(), f))
-            if tasks.is_tabular(cfg.task):
-                write_atomic(directory / POLICY_FILE, lambda f: np.save(f, q.action_probabilities()))
-
-        return {"greedy": greedy}, save_q, multiplier.value, learner_cfg.gamma
-    net = train_a2c(env, multiplier, learner_cfg, trajectory_penalty=cfg.algo in TRAJECTORY_PENALTY, **common)
-    gen = torch.Generator().manual_seed(cfg.seed + EVAL_SEED_OFFSET)
-
-    @torch.no_grad()
-    def act(obs):
-        logits, _ = net(torch.as_tensor(obs))
-        return torch.multinomial(torch.softmax(logits, -1), 1, generator=gen).squeeze(-1).numpy()
-
-    def save(directory: Path) -> None:
-        write_atomic(directory / "model.pt", lambda f: torch.save(net.state_dict(), f))
-        if tasks.is_tabular(cfg.task):
-            write_atomic(directory / POLICY_FILE, lambda f: np.save(f, net.action_probabilities()))
-
-    return {"stochastic": act}, save, multiplier.value, learner_cfg.gamma
+def _train(cfg: RunConfig, spec, multiplier, log) -> tuple[Policy, float]:
+    """Train with the run's learner plug-in (or build the untrained policy); return it and the learner's γ."""
+    learner = registry.learner(cfg.learner)(registry.learner(cfg.learner).Config(**cfg.learner_params))
+    algorithm = registry.algorithm(cfg.algo)
+    if not algorithm.trains:
+        return algorithm.untrained_policy(cfg), learner.config.gamma
+    run = TrainingRun(
+        task=cfg.task,
+        steps=cfg.steps,
+        seed=cfg.seed,
+        constraint=spec.constraint,
+        max_episode_steps=spec.max_episode_steps,
+        multiplier=multiplier,
+        log=log,
+        penalty_offset=cfg.penalty_offset,
+        penalty=algorithm.penalty,
+    )
+    return learner.train(run), learner.config.gamma
 
 
-def _do_nothing(cfg: RunConfig, gamma: float):
-    """The zero-action policy, untrained: the reference point a trained policy must beat (no metrics rows).
+def train(cfg: RunConfig, log: Callable[[dict], None] | None = None) -> tuple[Policy, float]:
+    """Train the run's policy without writing a run folder (``make bench``); return it and its final λ."""
+    multiplier = run_multiplier(cfg)
+    policy, _ = _train(cfg, tasks.get_spec(cfg.task), multiplier, log)
+    return policy, multiplier.value
 
-    Its stochastic and mean-action policies are the same (a Gaussian of mean 0 and σ 0): both are evaluated, so
-    it has a row in the tables of either protocol.
-    """
-    shape = observation_action_spaces(cfg.task)[1].shape
 
-    def zero(obs):
-        return np.zeros((len(obs), *shape), dtype=np.float32)
+def load_trained(directory: Path | str) -> Policy:
+    """The final policy saved in a complete run folder (its learner's `load`)."""
+    from benchmark.store import read_manifest
 
-    def save(directory: Path) -> None:
-        """Nothing to save: the policy has no parameters."""
-
-    return {"zero": zero, "deterministic": zero}, save, 0.0, gamma
+    config = read_manifest(Path(directory))["config"]
+    cls = registry.learner(config["learner"])
+    return cls(cls.Config(**config["learner_params"])).load(Path(directory), config["task"])
 
 
 def run_multiplier(cfg: RunConfig):
-    """The multiplier rule of a run (`baselines.multipliers.make_multiplier` with the run's settings)."""
-    return make_multiplier(
-        cfg.algo,
-        limit=cfg.multiplier_target,
-        penalty=cfg.penalty or 0.0,
-        learning_rate=cfg.multiplier_learning_rate,
-        initial=cfg.multiplier_init,
-        max_value=cfg.multiplier_max,
-    )
+    """The multiplier rule of a run (its algorithm plug-in's `multiplier` with the run's settings)."""
+    algorithm = registry.algorithm(cfg.algo)
+    params = algorithm.Params(**cfg.algo_params) if algorithm.Params is not None else None
+    return algorithm.multiplier(cfg, params)
 
 
 def _progress_printer(total_steps: int, stream) -> Callable[[dict], None]:
@@ -284,34 +217,34 @@ def run_claimed(cfg: RunConfig, directory: Path, progress=sys.stderr) -> dict[st
             if show is not None:
                 show(row)
 
-        policies, save, final_multiplier, gamma = _train(cfg, spec, multiplier, log)
+        policy, gamma = _train(cfg, spec, multiplier, log)
         metrics.close()
         env_steps = rows[-1]["env_steps"] if rows else 0
 
         # EVALUATION: Monte-Carlo episodes of the final policy (stochastic, and with the mean action where the
         # learner has one), and its exact value on tabular tasks.
-        summary: dict[str, Any] = {"final_multiplier": final_multiplier}
+        summary: dict[str, Any] = {"final_multiplier": multiplier.value}
         evals = CsvLog(directory / "eval.csv", list(EVAL_COLUMNS))
-        for name, act in policies.items():
-            episodes = evaluate_episodes(cfg.task, act, cfg, gamma)
+        policy.seed(cfg.seed + EVAL_SEED_OFFSET)
+        for name in policy.modes:
+            episodes = evaluate_episodes(cfg.task, lambda obs, name=name: policy.act(obs, name), cfg, gamma)
             for i, ep in enumerate(episodes):
                 evals.write({"env_steps": env_steps, "episode": i, **{k: ep[k] for k in EVAL_COLUMNS[2:5]},
                              "policy": name})  # fmt: skip
             if not episodes:
                 continue
-            c = episode_constraint(
-                spec.constraint,
-                [e["cost"] for e in episodes],
-                [e["discounted_cost"] for e in episodes],
-                [e["length"] for e in episodes],
-            )
-            suffix = "" if name == next(iter(policies)) else f"_{name}"
+            cost, disc, length = ([e[k] for e in episodes] for k in ("cost", "discounted_cost", "length"))
+            suffix = "" if name == policy.modes[0] else f"_{name}"
             summary[f"eval_return{suffix}"] = float(np.mean([e["return"] for e in episodes]))
-            summary[f"eval_constraint{suffix}"] = float(np.mean(c))
+            summary[f"eval_constraint{suffix}"] = constraint_estimate(
+                spec.constraint, cost, disc, length, float(np.sum(cost)), int(np.sum(length))
+            )
             summary["eval_episodes"] = len(episodes)
         evals.close()
-        save(directory)
-        if tasks.is_tabular(cfg.task):
+        policy.save(directory)
+        probabilities = policy.action_probabilities() if tasks.is_tabular(cfg.task) else None
+        if probabilities is not None:
+            write_atomic(directory / POLICY_FILE, lambda f: np.save(f, probabilities))
             summary.update(exact_summary(cfg.task, cfg.limit, load_policy(directory)))
         outputs = sorted(p.name for p in directory.iterdir() if p.name in OUTPUT_FILES)
         manifest.update(env_steps=env_steps, summary=summary, files=file_records(directory, outputs))

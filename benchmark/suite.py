@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 import tasks
-from baselines.multipliers import ALGORITHMS
+from baselines.registry import ALGORITHMS
 from benchmark.config import ConfigError, RunConfig, resolve
 
 TOP_LEVEL = {"name", "description", "tasks", "seeds", "steps", "settings", "task_settings", "algorithms"}

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from baselines.a2c import A2CConfig, NonFiniteError, nstep_returns, train_a2c
+from baselines.a2c import A2CConfig, nstep_returns, train_a2c
+from baselines.constraints import NonFiniteError
 from baselines.multipliers import FixedMultiplier, RCPOMultiplier
 
 

@@ -63,7 +63,7 @@ def test_config_merge_and_hash():
         resolve(TASK, "rcpo", {"learner": "ppo"})
     with pytest.raises(ConfigError, match="learner 'a2c' needs discrete"):
         resolve("Hopper-Torque-v0", "rcpo", {"learner": "a2c"})
-    with pytest.raises(ConfigError, match="implemented for the a2c learner only"):
+    with pytest.raises(ConfigError, match=r"algorithm .lagrange. needs a learner with a trajectory penalty \(a2c\)"):
         resolve("Hopper-Torque-v0", "lagrange", {})
 
 

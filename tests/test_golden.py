@@ -49,6 +49,11 @@ CASES = {
 }
 
 
+# Columns added on purpose since the rows were recorded: `ConstraintTracker` logs every learner's per-step cost
+# (before, only PPO's rows had it). A column here may appear in new rows; every recorded column must be identical.
+ADDED_COLUMNS = {"step_cost"}
+
+
 def _rows(path: Path) -> list[dict]:
     with path.open() as f:
         return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(f)]
@@ -74,8 +79,9 @@ def test_training_is_bit_identical_to_the_recorded_rows(case, tmp_path):
             writer.writerows(got)
     with golden.open() as f:
         want = [{k: v for k, v in row.items() if v != "" or k in ("file",)} for row in csv.DictReader(f)]
-    got = [{k: v for k, v in row.items() if v != ""} for row in got]
     want = [{k: v for k, v in row.items() if v != ""} for row in want]
+    recorded = set().union(*want)
+    got = [{k: v for k, v in row.items() if v != "" and (k in recorded or k not in ADDED_COLUMNS)} for row in got]
     assert len(got) == len(want)
     for i, (g, w) in enumerate(zip(got, want, strict=True)):
         assert g == w, f"{case}: row {i} differs"

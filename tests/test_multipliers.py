@@ -4,7 +4,8 @@ import math
 
 import pytest
 
-from baselines.multipliers import FixedMultiplier, RCPOMultiplier, make_multiplier
+from baselines import registry
+from baselines.multipliers import FixedMultiplier, RCPOMultiplier
 
 
 def test_rcpo_projected_ascent_by_hand():
@@ -21,7 +22,7 @@ def test_rcpo_projected_ascent_by_hand():
 def test_fixed_never_moves_and_unconstrained_is_zero():
     f = FixedMultiplier(2.5)
     assert f.update(100.0) == 2.5 and f.update(0.0) == 2.5
-    u = make_multiplier("unconstrained", limit=0.1, penalty=0.0, learning_rate=1.0, initial=0.0, max_value=10.0)
+    u = registry.algorithm("unconstrained").multiplier(None, None)
     u.update(1.0)
     assert u.value == 0.0
 
@@ -52,11 +53,11 @@ def test_nan_measurement_is_an_error():
     with pytest.raises(ValueError, match="penalty must be >= 0"):
         FixedMultiplier(-1.0)
     with pytest.raises(ValueError, match="unknown algorithm 'ppo-lag'"):
-        make_multiplier("ppo-lag", limit=0.1, penalty=0.0, learning_rate=0.1, initial=0.0, max_value=1.0)
+        registry.algorithm("ppo-lag")
 
 
 def test_pid_by_hand():
-    from baselines.multipliers import PIDMultiplier
+    from baselines.pid import PIDMultiplier
 
     m = PIDMultiplier(limit=0.1, kp=1.0, ki=0.5, kd=2.0, max_value=10.0)
     # k = 1: Δ = 0.4, I = 0.4, rise = (0.5 − 0)+ = 0.5: λ = 0.4 + 0.2 + 1.0
@@ -75,7 +76,7 @@ def test_pid_by_hand():
 
 
 def test_pid_integral_alone_is_rcpo_and_initial_value():
-    from baselines.multipliers import PIDMultiplier
+    from baselines.pid import PIDMultiplier
 
     pid = PIDMultiplier(limit=0.1, kp=0.0, ki=0.5, kd=0.0, initial=0.3)
     rcpo = RCPOMultiplier(limit=0.1, learning_rate=0.5, initial=0.3)

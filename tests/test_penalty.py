@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from baselines.constraints import ConstraintTracker
 from baselines.dqn import dqn_targets
 from baselines.multipliers import FixedMultiplier, penalised_reward
 from baselines.ppo import PPOConfig
@@ -24,9 +25,9 @@ def penalty_sums(offset: float) -> tuple[float, float]:
     torch.manual_seed(0)
     env = RslVecEnv(scripted_vec((3, 10), (True, True)), max_episode_length=1000)
     cfg = PPOConfig(num_envs=2, num_steps_per_env=10, hidden=8)
-    runner = make_runner(env, cfg, {"multiplier": FixedMultiplier(1.0), "constraint": "mean", "log": None})
+    runner = make_runner(env, cfg)
     alg = runner.alg
-    alg.configure(cfg, 1, penalty_offset=offset)
+    alg.attach(ConstraintTracker("mean", FixedMultiplier(1.0), 2, cfg.gamma, penalty_offset=offset), cfg, 1)
     obs = env.get_observations()
     with torch.inference_mode():
         for _ in range(10):

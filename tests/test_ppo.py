@@ -6,6 +6,7 @@ import pytest
 import torch
 from gymnasium import spaces
 
+from baselines.constraints import ConstraintTracker
 from baselines.multipliers import FixedMultiplier, RCPOMultiplier
 from baselines.ppo import PPOConfig
 from baselines.rsl_ppo import RslVecEnv, make_runner
@@ -74,10 +75,11 @@ def _runner(multiplier, seed=0, class_name=None, num_envs=2, steps_per_env=8):
     torch.manual_seed(seed)
     env = RslVecEnv(scripted_vec((3, 1000), (True, True)), max_episode_length=1000)
     cfg = PPOConfig(num_envs=num_envs, num_steps_per_env=steps_per_env, hidden=8)
-    algorithm = {"multiplier": multiplier, "constraint": "mean", "log": None}
     if class_name is not None:
-        algorithm = {"class_name": class_name}
-    return make_runner(env, cfg, algorithm)
+        return make_runner(env, cfg, class_name)
+    runner = make_runner(env, cfg)
+    runner.alg.attach(ConstraintTracker("mean", multiplier, num_envs, cfg.gamma), cfg, iterations=1)
+    return runner
 
 
 def test_the_stored_reward_is_the_penalised_reward():
@@ -117,7 +119,8 @@ def test_multiplier_steps_once_per_iteration_from_the_rollout_cost():
     env = RslVecEnv(scripted_vec((3, 1000), (True, True)), max_episode_length=1000)
     cfg = PPOConfig(num_envs=2, num_steps_per_env=8, hidden=8)
     mult = RCPOMultiplier(limit=0.1, learning_rate=2.0)
-    runner = make_runner(env, cfg, {"multiplier": mult, "constraint": "mean", "log": rows.append})
+    runner = make_runner(env, cfg)
+    runner.alg.attach(ConstraintTracker("mean", mult, 2, cfg.gamma, rows.append), cfg, iterations=2)
     runner.learn(num_learning_iterations=2)
     # Ĵ_C of a mean constraint = the rollout's average per-step cost; λ1 = clip(0 + 2 (Ĵ_1 − 0.1), 0, λ_max).
     est = [r["constraint_estimate"] for r in rows]
@@ -181,18 +184,22 @@ def test_torque_cost_by_hand():
 
 def test_deterministic_evaluation_is_the_mean_action():
     from benchmark.config import resolve
-    from benchmark.runner import _train
+    from benchmark.runner import train
 
     cfg = resolve(
         "Hopper-Torque-v0",
         "rcpo",
         {"steps": 384, "num_envs": 4, "num_steps_per_env": 24, "eval_episodes": 1, "action_scaling": False},
     )
-    spec = __import__("tasks").get_spec(cfg.task)
-    multiplier = RCPOMultiplier(limit=cfg.limit, learning_rate=0.1)
-    policies, *_ = _train(cfg, spec, multiplier, log=lambda row: None)
+    policy, _ = train(cfg)
     obs = np.random.default_rng(0).normal(size=(5, 11))
-    det, sto = policies["deterministic"], policies["stochastic"]
+
+    def det(o):
+        return policy.act(o, "deterministic")
+
+    def sto(o):
+        return policy.act(o, "stochastic")
+
     np.testing.assert_array_equal(det(obs), det(obs))  # no sampling
     assert not np.array_equal(sto(obs), sto(obs))
     # The mean of the Gaussian rsl-rl samples from (init_std = 1, so samples sit far from it).
@@ -223,8 +230,8 @@ def test_critic_step_and_linear_decay(tmp_path):
     env = RslVecEnv(scripted_vec((3, 1000), (True, True)), max_episode_length=1000)
     steps_ = {"learning_rate": 3e-4, "critic_learning_rate": 1.5e-4, "lr_decay": True, "schedule": "fixed"}
     cfg = Config(num_envs=2, num_steps_per_env=8, hidden=8, **steps_)
-    runner = make_runner(env, cfg, {"multiplier": FixedMultiplier(0.0), "constraint": "mean", "log": None})
-    runner.alg.configure(cfg, iterations=4)
+    runner = make_runner(env, cfg)
+    runner.alg.attach(ConstraintTracker("mean", FixedMultiplier(0.0), 2, cfg.gamma), cfg, iterations=4)
     steps = []
     for _ in range(4):
         runner.learn(num_learning_iterations=1)
