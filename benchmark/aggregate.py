@@ -37,6 +37,25 @@ CURVE_POINTS = 40
 FEASIBLE_WINDOW = 20  # metrics rows in the rolling mean that `steps_to_feasible` reads
 
 
+def normalised_gap(optimal: float, reward: float, uniform: float) -> float:
+    """The gap of a policy's exact return to the constrained optimum, normalised by the uniform random policy's.
+
+    ``gap = (J_R* − J_R) / (J_R* − J_R(uniform))``: 0 at the constrained optimum, 1 at the uniform random policy,
+    above 1 for a policy worse than uniform.
+
+    Args:
+        optimal: J_R*, the exact return of the constrained optimum at the scored limit.
+        reward: J_R, the exact return of the policy.
+        uniform: J_R(uniform), the exact return of the uniform random policy.
+
+    Returns:
+        The gap, or NaN when the denominator is not > 0 (the optimum does no better than uniform, so there is no
+        scale to measure the gap on).
+    """
+    denom = optimal - uniform
+    return (optimal - reward) / denom if denom > 0 else float("nan")
+
+
 def _auc(steps: np.ndarray, values: np.ndarray) -> float:
     """Mean of a curve over training (trapezoid area divided by the span); NaN points are left out."""
     ok = np.isfinite(values)
@@ -168,8 +187,7 @@ def collect_runs(
             gap = float("nan")
             if tasks.is_tabular(m["task"]) and np.isfinite(exact_reward):
                 ref = oracle.reference(m["task"], limit)
-                denom = ref["optimal_reward"] - ref["uniform_reward"]
-                gap = (ref["optimal_reward"] - exact_reward) / denom if denom > 0 else float("nan")
+                gap = normalised_gap(ref["optimal_reward"], exact_reward, ref["uniform_reward"])
             rows.append({
                 "task": m["task"], "label": m["label"], "algo": m["algo"], "penalty": m["config"].get("penalty"),
                 "limit": limit, "seed": m["seed"], "final_return": s.get("eval_return", float("nan")),

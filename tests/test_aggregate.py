@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmark.aggregate import SUMMARY_COLUMNS, _auc, collect, steps_to_feasible, write
+from benchmark.aggregate import SUMMARY_COLUMNS, _auc, collect, normalised_gap, steps_to_feasible, write
 from benchmark.config import resolve
 from benchmark.runner import run
 from benchmark.store import read_manifest, run_dir, write_json_atomic
@@ -16,6 +16,16 @@ def test_auc_by_hand():
     # Mean of a piecewise-linear curve 0 → 2 → 2 over steps 0, 1, 3: area (1 + 4) / span 3.
     assert _auc(np.array([0.0, 1.0, 3.0]), np.array([0.0, 2.0, 2.0])) == pytest.approx(5 / 3)
     assert _auc(np.array([0.0, 1.0, 3.0]), np.array([np.nan, 2.0, 2.0])) == pytest.approx(2.0)
+
+
+def test_normalised_gap_by_hand():
+    # J_R* = -10, J_R(uniform) = -50: a scale of 40, so J_R = -20 is 10 / 40 of the way to uniform.
+    assert normalised_gap(-10.0, -20.0, -50.0) == 0.25
+    assert normalised_gap(-10.0, -10.0, -50.0) == 0.0  # at the optimum
+    assert normalised_gap(-10.0, -50.0, -50.0) == 1.0  # as good as uniform
+    assert normalised_gap(-10.0, -60.0, -50.0) == 1.25  # worse than uniform
+    assert np.isnan(normalised_gap(-10.0, -20.0, -10.0))  # the optimum no better than uniform: no scale
+    assert np.isnan(normalised_gap(-10.0, -20.0, -5.0))
 
 
 def test_steps_to_feasible_by_hand():
