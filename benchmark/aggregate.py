@@ -10,6 +10,10 @@ has in the result set (one row each); a learned multiplier's run is scored again
 ``curves.csv`` has one row per (run, scored limit, curve point, metric). Each training curve is cut into
 `CURVE_POINTS` consecutive chunks of metrics rows; a point is the chunk's mean (NaN rows left out) at the chunk's
 last env step, which keeps committed curves small and smooths the per-period Monte-Carlo noise.
+
+The summary's schema is read here too, for the report, the claims and `rcpo-bench compare` alike: which column scores
+return and constraint (`return_column`, `constraint_column`: exact values on tabular tasks), how a column is named
+(`column_name`), and the gap to the exact optimum (`normalised_gap`).
 """
 
 from __future__ import annotations
@@ -35,6 +39,36 @@ CURVE_COLUMNS = ["task", "label", "limit", "seed", "env_steps", "metric", "value
 CURVE_METRICS = ["ep_return", "ep_cost", "multiplier", "constraint_estimate"]
 CURVE_POINTS = 40
 FEASIBLE_WINDOW = 20  # metrics rows in the rolling mean that `steps_to_feasible` reads
+
+
+def is_tabular(frame: pd.DataFrame) -> bool:
+    """Whether the rows carry exact values (a tabular task)."""
+    return bool(frame["exact_reward"].notna().all())
+
+
+def return_column(frame: pd.DataFrame) -> str:
+    """The column that scores return: the exact J_R for tabular tasks, else the evaluation episodes' mean."""
+    return "exact_reward" if is_tabular(frame) else "final_return"
+
+
+def constraint_column(frame: pd.DataFrame) -> str:
+    """The column that scores the constraint: the exact J_C for tabular tasks, else the evaluation estimate."""
+    return "exact_cost" if is_tabular(frame) else "final_constraint"
+
+
+def column_name(column: str) -> str:
+    """How a summary column is named in reports and claims."""
+    names = {"exact_reward": "exact J_R", "final_return": "return", "exact_cost": "exact J_C"}
+    names |= {
+        "final_return_deterministic": "return (mean action)",
+        "final_constraint": "constraint (evaluation episodes)",
+    }
+    return names.get(column, column)
+
+
+def has_deterministic(frame: pd.DataFrame) -> bool:
+    """Whether the rows carry a deterministic (mean-action) evaluation (older result sets lack the column)."""
+    return "final_return_deterministic" in frame and bool(frame["final_return_deterministic"].notna().all())
 
 
 def normalised_gap(optimal: float, reward: float, uniform: float) -> float:

@@ -31,16 +31,8 @@ import pandas as pd
 import scipy.stats
 
 from benchmark import stats
-from benchmark.methods import (
-    MARKS,
-    MethodRow,
-    column_name,
-    groups,
-    has_deterministic,
-    method_order,
-    method_rows,
-    return_column,
-)
+from benchmark.aggregate import column_name, has_deterministic, return_column
+from benchmark.methods import MARKS, MethodRow, groups, method_order, method_rows
 
 SIGNIFICANCE = 0.05
 VERDICTS = {True: "supported", False: "not supported", None: "inconclusive"}

@@ -27,7 +27,8 @@ import numpy as np
 import pandas as pd
 
 from benchmark import aggregate, stats
-from benchmark.methods import constraint_column, method_order, return_column
+from benchmark.aggregate import constraint_column, return_column
+from benchmark.methods import method_order
 
 SIGNIFICANCE = 0.05
 NO_SPREAD = "differs (no spread)"

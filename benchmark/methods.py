@@ -22,6 +22,7 @@ import pandas as pd
 
 from baselines.multipliers import LEARNED
 from benchmark import stats
+from benchmark.aggregate import constraint_column, has_deterministic, return_column
 
 MARKS = {"feasible": "✓", "infeasible": "✗", "unclear": "~"}
 FEW_SEEDS = 5  # below this many seeds a table row carries a warning
@@ -36,36 +37,6 @@ def method_order(label: str):
     if fixed:
         return (2, 1 if fixed.group(2) else 0, float(fixed.group(1)), label)
     return (0 if label in LEARNED else 1, 0, 0.0, label)
-
-
-def is_tabular(frame: pd.DataFrame) -> bool:
-    """Whether the rows carry exact values (a tabular task)."""
-    return bool(frame["exact_reward"].notna().all())
-
-
-def return_column(frame: pd.DataFrame) -> str:
-    """The column that scores return: the exact J_R for tabular tasks, else the evaluation episodes' mean."""
-    return "exact_reward" if is_tabular(frame) else "final_return"
-
-
-def constraint_column(frame: pd.DataFrame) -> str:
-    """The column that scores the constraint: the exact J_C for tabular tasks, else the evaluation estimate."""
-    return "exact_cost" if is_tabular(frame) else "final_constraint"
-
-
-def column_name(column: str) -> str:
-    """How a summary column is named in reports and claims."""
-    names = {"exact_reward": "exact J_R", "final_return": "return", "exact_cost": "exact J_C"}
-    names |= {
-        "final_return_deterministic": "return (mean action)",
-        "final_constraint": "constraint (evaluation episodes)",
-    }
-    return names.get(column, column)
-
-
-def has_deterministic(frame: pd.DataFrame) -> bool:
-    """Whether the rows carry a deterministic (mean-action) evaluation (older result sets lack the column)."""
-    return "final_return_deterministic" in frame and bool(frame["final_return_deterministic"].notna().all())
 
 
 @dataclasses.dataclass

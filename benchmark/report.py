@@ -21,20 +21,16 @@ import pandas as pd
 
 from baselines.multipliers import LEARNED
 from benchmark import aggregate, claims, integrity, stats
+from benchmark.aggregate import column_name, constraint_column, has_deterministic, is_tabular, return_column
 from benchmark.methods import (
     BELOW_DO_NOTHING,
     DO_NOTHING,
     FEW_SEEDS,
     MARKS,
     MethodRow,
-    column_name,
-    constraint_column,
     groups,
-    has_deterministic,
-    is_tabular,
     method_order,
     method_rows,
-    return_column,
 )
 
 FRONTIER_POINTS = 30
