@@ -6,15 +6,8 @@ import pytest
 
 from benchmark import stats
 from benchmark.aggregate import CURVE_COLUMNS, SUMMARY_COLUMNS, write_csv
-from benchmark.report import (
-    FEW_SEEDS_NOTE,
-    axis_showing,
-    latex_tables,
-    load,
-    markdown_tables,
-    method_rows,
-    write_report,
-)
+from benchmark.methods import method_rows
+from benchmark.report import FEW_SEEDS_NOTE, axis_showing, latex_tables, load, markdown_tables, write_report
 
 TASK = "Toy-Synthetic-v0"  # not a registered task: the report works from the tables alone
 

@@ -1,0 +1,145 @@
+"""``REPORT.md`` assembled from a result set: protocol, tables, integrity, figures and the paper's claims.
+
+The tables the report is made from are written beside it, with their row counts and checksums in
+``provenance.json``, so the report can be rebuilt from them alone (`write_report` on the report's own folder).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pandas as pd
+
+from benchmark import aggregate, claims, integrity
+from benchmark.methods import FEW_SEEDS, method_order
+from benchmark.report.figures import figures
+from benchmark.report.load import FRONTIER_POINTS, ResultSet, load
+from benchmark.report.tables import latex_tables, markdown_tables
+
+
+def protocol(result: ResultSet) -> list[str]:
+    """How the numbers were made: seeds, budget, final-value measurement, statistics, provenance."""
+    s = result.summary
+    seeds = sorted(s["seed"].unique())
+    budgets = sorted(s["env_steps"].unique())
+    episodes = sorted(s["eval_episodes"].unique())
+    unique_runs = s.drop_duplicates("config_hash")
+    lines = [
+        f"- Runs: {len(unique_runs)} ({', '.join(f'{n} {lab}' for lab, n in _counts(unique_runs))}); seeds "
+        f"{_span(seeds)}; budget {', '.join(f'{b:,}' for b in budgets)} env steps per run.",
+        f"- Final values: the final policy (stochastic) on {', '.join(str(e) for e in episodes)} fresh evaluation "
+        "episodes seeded apart from training, one episode per env copy (return and constraint, MC)."
+        + (
+            " For tabular tasks also its exact J_R and J_C from the oracle's policy evaluation (no sampling), which "
+            "the feasibility columns and marks use; gap = (J_R* − J_R) / (J_R* − J_R(uniform))."
+            if s["exact_reward"].notna().any()
+            else ""
+        )
+        + (
+            " Learners with a mean action (PPO) are also evaluated with it (deterministic, on the same initial "
+            "states); marks and best feasible use the stochastic policy, the one trained and constrained."
+            if "final_return_deterministic" in s and s["final_return_deterministic"].notna().any()
+            else ""
+        ),
+        "- Frozen multipliers (fixed, unconstrained) never read α: each run is scored against every limit of its "
+        "task. Learned multipliers (rcpo, lagrange) are trained and scored per limit.",
+        "- Intervals: mean over the n seeds (column `seeds n`) with a 95% Student-t interval, x̄ ± t(n − 1) · s / √n, "
+        "whose simulated coverage on normal data is 0.95 at n = 3, 5 and 10 (README, Statistics; a percentile "
+        f"bootstrap of 3 seeds is [min, max] and covers about 75%); † marks fewer than {FEW_SEEDS} seeds. Feasible "
+        "seeds with an exact Clopper-Pearson 95% interval. ✓: the interval of the mean constraint lies at or below α; "
+        "✗: above α; ~: it straddles α. Best feasible: the ✓ method with the highest mean return.",
+        "- Claims: differences of means with Welch's interval and test; the tests behind one claim are "
+        f"Holm-adjusted together at {claims.SIGNIFICANCE:g}, and each claim says how many it made.",
+        "- Training curves: each run's metrics rows (one per multiplier update) averaged in "
+        f"{aggregate.CURVE_POINTS} consecutive chunks; bands are 95% Student-t bands over seeds.",
+    ]
+    p = result.provenance
+    if p.get("suite"):
+        lines.append(
+            f"- Suite `{p['suite']}`: {p['runs']} of its {p['suite_runs']} runs complete"
+            + ("." if p["runs"] == p["suite_runs"] else " (the report covers the complete ones only).")
+        )
+    if p.get("runs"):
+        lines.append(
+            f"- Provenance: commit {', '.join(p['commits'])}; {', '.join(p['platforms'])}; Python "
+            f"{', '.join(p['python'])}; {p['threads_per_run']} torch thread(s) per run. Runs from {p['first_start']} "
+            f"to {p['last_end']} (UTC); the runs' own wall times add up to {p['run_wall_s'] / 3600:.2f} h."
+        )
+    return lines
+
+
+def _counts(frame: pd.DataFrame):
+    counts = frame["label"].value_counts()
+    return [(lab, int(counts[lab])) for lab in sorted(counts.index, key=method_order)]
+
+
+def _span(values) -> str:
+    values = [int(v) for v in values]
+    if values == list(range(values[0], values[-1] + 1)) and len(values) > 2:
+        return f"{values[0]}–{values[-1]}"
+    return ", ".join(map(str, values))
+
+
+def write_report(
+    source: Path,
+    out: Path | None = None,
+    title: str | None = None,
+    frontier_points: int = FRONTIER_POINTS,
+    suite: Path | None = None,
+) -> list[Path]:
+    """Build every table, figure and ``REPORT.md`` of a result set into ``out``; returns the files written.
+
+    ``out`` defaults to ``source``: run on a committed report folder, this regenerates the report from its tables.
+    The row count and SHA-256 of each table written go into ``provenance.json``, so a cut or edited table is
+    refused when the report is rebuilt from it.
+
+    Raises:
+        benchmark.store.StoreError: if ``out`` is not a folder that can be written (checked before any work).
+    """
+    from benchmark.store import check_output_folder
+
+    source = Path(source)
+    out = Path(out) if out is not None else source
+    if source.is_dir():  # a missing source is named by `load`, not by a folder made for it here
+        check_output_folder(out)
+    result = load(source, frontier_points, suite)
+    title = title or result.provenance.get("title") or "Results"
+    result.provenance["title"] = title  # kept, so regenerating the report needs no arguments
+    # The tables the report is made from travel with it, so it can be rebuilt from them alone.
+    data = [out / "summary.csv", out / "curves.csv", out / "provenance.json"]
+    aggregate.write_csv(result.summary, data[0])
+    aggregate.write_csv(result.curves, data[1])
+    if not result.oracle.empty:
+        data.append(out / "oracle.csv")
+        aggregate.write_csv(result.oracle, data[-1])
+    result.provenance["tables"] = integrity.table_records([data[0], data[1], *data[3:]])
+    data[2].write_text(json.dumps(result.provenance, indent=1, sort_keys=True) + "\n")
+    # Everything below is drawn from the tables as written (10 significant digits), not from the runs' full
+    # precision: otherwise a report built from runs and its regeneration from the tables differ in figure pixels.
+    written = {
+        name: frame if frame.empty else pd.read_csv(path)
+        for name, frame, path in (
+            ("summary", result.summary, data[0]),
+            ("curves", result.curves, data[1]),
+            ("oracle", result.oracle, out / "oracle.csv"),
+        )
+    }
+    result = dataclasses.replace(result, **written)
+    md, tex = out / "tables.md", out / "tables.tex"
+    tables = markdown_tables(result)
+    md.write_text(tables)
+    tex.write_text(latex_tables(result))
+    figs = figures(result, out / "figures")
+    report = [f"# {title}", "", "## Protocol", "", *protocol(result), "", "## Tables", ""]
+    report += [tables, *integrity.report_section(result.summary, result.provenance), "## Figures", ""]
+    for f in figs:
+        if f.suffix == ".png":
+            report += [f"![{f.stem}](figures/{f.name})", ""]
+    checked = claims.check(result.summary)
+    if checked:
+        report += ["## The paper's claims against this data", "", *checked]
+    report_path = out / "REPORT.md"
+    report_path.write_text("\n".join(report).rstrip() + "\n")
+    return [*data, md, tex, report_path, *figs]

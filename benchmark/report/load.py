@@ -1,0 +1,126 @@
+"""A result set read for a report: its summary and curves, the exact optima of its tabular tasks, its provenance.
+
+A result set is either a folder of run directories (aggregated first, `benchmark.aggregate`) or a folder that
+already holds ``summary.csv`` and ``curves.csv`` (a committed reproduction), so a committed report can be
+regenerated from its committed data alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from benchmark import aggregate
+from benchmark.aggregate import is_tabular
+
+FRONTIER_POINTS = 30
+
+
+@dataclasses.dataclass
+class ResultSet:
+    """The tables a report is made from."""
+
+    summary: pd.DataFrame
+    curves: pd.DataFrame
+    oracle: pd.DataFrame  # exact optima of tabular tasks: the scored limits and a frontier grid (may be empty)
+    provenance: dict
+
+
+ORACLE_COLUMNS = [
+    "task",
+    "kind",
+    "limit",
+    "optimal_reward",
+    "optimal_cost",
+    "optimal_multiplier",
+    "unconstrained_reward",
+    "unconstrained_cost",
+    "uniform_reward",
+]
+
+
+def oracle_table(summary: pd.DataFrame, frontier_points: int = FRONTIER_POINTS) -> pd.DataFrame:
+    """Exact optima of the tabular tasks in ``summary``: at each scored limit, and over a grid of limits (frontier).
+
+    The grid is geometric from 10⁻⁴ of the unconstrained optimum's J_C (or ten times the least achievable J_C, if
+    larger) up to the unconstrained optimum's J_C. A grid point the LP solver fails on is left out of the frontier.
+    """
+    from benchmark import oracle
+
+    rows = []
+    for task in sorted(summary["task"].unique()):
+        if not is_tabular(summary[summary["task"] == task]):
+            continue
+        model = oracle.task_model(task)
+        low = oracle.least_cost(model)
+        high = oracle.reference(task, float(summary["limit"].max()))["unconstrained_cost"]
+        grid = np.geomspace(max(10 * low, 1e-4 * high), high, frontier_points) if frontier_points else []
+        scored = sorted(summary.loc[summary["task"] == task, "limit"].unique())
+        for kind, limits in (("limit", scored), ("frontier", grid)):
+            for limit in limits:
+                try:
+                    ref = oracle.reference(task, float(limit))
+                except (oracle.InfeasibleError, RuntimeError):
+                    if kind == "limit":
+                        raise
+                    continue
+                rows.append(
+                    {"task": task, "kind": kind, "limit": float(limit), **{k: ref[k] for k in ORACLE_COLUMNS[3:]}}
+                )
+    return pd.DataFrame(rows, columns=ORACLE_COLUMNS)
+
+
+def provenance(root: Path, hashes: set[str] | None = None) -> dict:
+    """Where the runs came from: commits, machines, package versions, run and sweep wall time."""
+    manifests = [m for _, m in aggregate.complete_runs(root, hashes)]
+    if not manifests:
+        return {}
+    starts = sorted(m["start_time"] for m in manifests)
+    ends = sorted(m["end_time"] for m in manifests)
+    return {
+        "runs": len(manifests),
+        "commits": sorted({f"{m.get('commit')}{' (dirty)' if m.get('dirty') else ''}" for m in manifests}),
+        "platforms": sorted({m.get("platform", "?") for m in manifests}),
+        "python": sorted({m.get("python", "?") for m in manifests}),
+        "threads_per_run": sorted({m.get("threads") for m in manifests}),
+        "packages": manifests[0].get("packages", {}),
+        "first_start": starts[0],
+        "last_end": ends[-1],
+        "run_wall_s": round(sum(float(m["wall_s"]) for m in manifests), 1),
+    }
+
+
+def load(source: Path, frontier_points: int = FRONTIER_POINTS, suite: Path | None = None) -> ResultSet:
+    """Read a result set: aggregate the run directories under ``source``, or read its ``summary.csv`` and friends.
+
+    With ``suite`` (a suite file), only the runs of that suite are aggregated, and the protocol says how many of the
+    suite's runs were complete.
+
+    Raises:
+        FileNotFoundError: if ``source`` does not exist or holds neither tables nor complete runs.
+    """
+    source = Path(source)
+    if aggregate.holds_tables(source):
+        prov = aggregate.read_provenance(source)
+        summary, curves = aggregate.read_summary(source)  # checked against the records in ``prov``
+        path = source / "oracle.csv"
+        oracle = pd.read_csv(path) if path.exists() else oracle_table(summary, frontier_points)
+        return ResultSet(summary, curves, oracle, prov)
+    hashes, expected = None, None
+    if suite is not None:
+        from benchmark.store import run_dir
+        from benchmark.suite import load_suite
+
+        parsed = load_suite(suite)
+        hashes = {cfg.config_hash for cfg in parsed.runs}
+        expected = [run_dir(Path(), cfg) for cfg in parsed.runs]
+    summary, curves, left_out = aggregate.read_results(source, hashes, expected)
+    prov = provenance(source, hashes)
+    if suite is not None:
+        prov.update(suite=parsed.name, suite_runs=len(parsed.runs))
+    if left_out:
+        prov["left_out"] = left_out
+    return ResultSet(summary, curves, oracle_table(summary, frontier_points), prov)
