@@ -228,12 +228,3 @@ class DoNothing(Unconstrained):
         from tasks.registry import observation_action_spaces
 
         return ZeroPolicy(observation_action_spaces(run.task)[1].shape)
-
-
-def __getattr__(name: str):
-    # Transitional: the report modules still import LEARNED; `baselines.registry.learned` is the API.
-    if name == "LEARNED":
-        from baselines import registry
-
-        return frozenset(n for n in registry.ALGORITHMS if registry.algorithm(n).learned)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

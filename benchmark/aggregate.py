@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 import tasks
-from baselines.multipliers import LEARNED
+from baselines.registry import learned
 from benchmark import store
 
 SUMMARY_COLUMNS = [
@@ -154,7 +154,7 @@ def reads_limit(manifest: dict) -> bool:
         "unconstrained",
         "do-nothing",
     )
-    return manifest["algo"] in LEARNED or shaped
+    return learned(manifest["algo"]) or shaped
 
 
 def scored_limits(manifests: list[dict]) -> dict[str, list[float]]:

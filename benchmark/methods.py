@@ -20,7 +20,7 @@ import re
 
 import pandas as pd
 
-from baselines.multipliers import LEARNED
+from baselines.registry import learned
 from benchmark import stats
 from benchmark.aggregate import constraint_column, has_deterministic, return_column
 
@@ -36,7 +36,7 @@ def method_order(label: str):
     fixed = _FIXED.match(label)
     if fixed:
         return (2, 1 if fixed.group(2) else 0, float(fixed.group(1)), label)
-    return (0 if label in LEARNED else 1, 0, 0.0, label)
+    return (0 if learned(label) else 1, 0, 0.0, label)
 
 
 @dataclasses.dataclass

@@ -24,6 +24,7 @@ from baselines import registry
 from baselines.constraints import EpisodeAccumulator, constraint_estimate
 from baselines.learner import Policy, TrainingRun
 from benchmark import oracle
+from benchmark.aggregate import normalised_gap
 from benchmark.config import RunConfig
 from benchmark.store import (
     CsvLog,
@@ -65,17 +66,16 @@ def _now() -> str:
 def exact_summary(task: str, limit: float, policy: np.ndarray) -> dict[str, Any]:
     """Exact J_R, J_C of a policy of a tabular task, the optimum, feasibility and the normalised gap.
 
-    ``gap = (J_R* − J_R) / (J_R* − J_R(uniform))``: 0 at the constrained optimum, 1 at the uniform random policy.
+    The gap is `benchmark.aggregate.normalised_gap`: 0 at the constrained optimum, 1 at the uniform random policy.
     """
     value = oracle.evaluate_policy(oracle.task_model(task), policy)
     ref = oracle.reference(task, float(limit))
-    denom = ref["optimal_reward"] - ref["uniform_reward"]
     return {
         "exact_reward": value.reward,
         "exact_cost": value.cost,
         "exact_truncation_prob": value.truncation_prob,
         "feasible": bool(value.cost <= limit),
-        "gap": (ref["optimal_reward"] - value.reward) / denom if denom > 0 else float("nan"),
+        "gap": normalised_gap(ref["optimal_reward"], value.reward, ref["uniform_reward"]),
         **ref,
     }
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baselines.multipliers import LEARNED
+from baselines.registry import learned
 from benchmark import stats
 from benchmark.aggregate import column_name, constraint_column, return_column
 from benchmark.methods import method_order
@@ -82,7 +82,7 @@ def _curves_figure(plt, task, limits, c, fixed, result, logscale, out) -> list[P
         for label in sorted(ca["label"].unique(), key=method_order):
             color, lw, _ = _style(label, fixed)
             for i, (metric, _) in enumerate(rows):
-                if metric == "multiplier" and label not in LEARNED:
+                if metric == "multiplier" and not learned(label):
                     continue
                 m = ca[(ca["label"] == label) & (ca["metric"] == metric)]
                 wide = m.pivot(index="seed", columns="env_steps", values="value")
