@@ -22,7 +22,7 @@ WORKERS ?= 2
 RCPO := $(PY) -m benchmark
 CI_RUNS := .cache/compare-ci
 
-.PHONY: help setup demo test lint format clean compare-ci reference reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco bench highway-fidelity
+.PHONY: help setup demo test test-fast lint format clean compare-ci reference reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco bench highway-fidelity
 
 help:
 	@echo "make demo   - set up, then RCPO vs fixed penalties vs the exact optimum on the Mars rover -> results/demo/"
@@ -55,6 +55,10 @@ demo: $(STAMP)
 
 test: $(STAMP) lint compare-ci
 	$(PY) -m pytest -q
+
+# The edit loop's tier: what is marked slow (learning checks) or e2e (sweeps, end-to-end runs) waits for make test.
+test-fast: $(STAMP) lint
+	$(PY) -m pytest -q -m "not slow and not e2e"
 
 # Fresh runs every time: reusing finished runs by config hash would compare old code with the reference.
 compare-ci: $(STAMP)

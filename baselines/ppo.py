@@ -11,11 +11,12 @@ exactly two things:
    so PPO's one critic learns the penalised value (the paper's guiding penalty) and GAE, the clipped surrogate
    and rsl-rl's truncation bootstrap all act on r̂. The reward handed back to the runner is left untouched (the
    subtraction is out of place), so everything logged is the raw task reward and the raw cost.
-2. **Multiplier** (`update`): once per iteration, after PPO's own update, λ takes one step of its rule from the
-   rollout's Monte-Carlo estimate Ĵ_C of the original constraint (`RCPOMultiplier`:
-   λ ← clip(λ + η_λ (Ĵ_C − α), 0, λ_max)). For a ``mean`` constraint Ĵ_C is the rollout's average per-step cost
-   (num_envs × num_steps_per_env samples, available every iteration); for the other kinds it is the mean of
-   `baselines.constraints.episode_constraint` over the episodes that ended in the rollout (no update without one).
+2. **Multiplier** (`update`): once per iteration, after PPO's own update, the run's
+   `baselines.constraints.ConstraintTracker` closes the period: Ĵ_C of the rollout (for a ``mean`` constraint the
+   average per-step cost of its num_envs × num_steps_per_env steps; for the other kinds the episodes that ended in
+   it), one step of the multiplier rule (`RCPOMultiplier`: λ ← clip(λ + η_λ (Ĵ_C − α), 0, λ_max)) and the
+   metrics row. The tracker is attached after rsl-rl builds the algorithm (`RCPOPPO.attach`), so rsl-rl's config
+   stays plain data.
 
 ``fixed`` and ``unconstrained`` are the same class with a frozen multiplier; with λ = 0 it trains bit-identically
 to plain rsl-rl PPO (tested).

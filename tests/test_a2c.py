@@ -63,6 +63,7 @@ def test_learner_maximises_the_penalised_reward(penalty, best_arm, trajectory_pe
     assert last["ep_return"] == pytest.approx(0.5 + 0.5 * last["ep_cost"], abs=1e-9)
 
 
+@pytest.mark.slow
 def test_rcpo_multiplier_moves_with_the_measured_constraint():
     rows = []
     mult = RCPOMultiplier(limit=0.2, learning_rate=0.02)

@@ -67,6 +67,7 @@ def test_config_merge_and_hash():
         resolve("Hopper-Torque-v0", "lagrange", {})
 
 
+@pytest.mark.e2e
 def test_run_writes_the_run_directory_and_is_deterministic(tmp_path):
     args = ["run", TASK, "rcpo", "--seed", "3", "--steps", "20480", "--set", "eval_episodes=50"]
     first = cli(*args, "--out", str(tmp_path / "a"))

@@ -63,6 +63,7 @@ def test_a_missing_method_fails():
     assert outcome.failed and outcome.missing == [("Toy-Synthetic-v0", 0.1, "fixed-1")]
 
 
+@pytest.mark.e2e
 def test_noise_alone_raises_at_most_5_percent_false_alarms():
     # Two draws of the same four methods per repetition: 8 comparisons, and fixed-3 sits right at the limit, so a
     # lost feasibility is always one noisy step away. Holm keeps the chance of any false verdict (improved,
@@ -112,6 +113,7 @@ def test_cli_rejects_a_missing_folder(tmp_path):
     assert res.returncode == 2 and "does not exist" in res.stderr
 
 
+@pytest.mark.e2e
 def test_a_broken_multiplier_fails_against_the_reference(tmp_path):
     # λ learning rate 0: RCPO never penalises the rocks, so at α = 0.01 its final J_C ≈ 1.
     suite = tmp_path / "broken.toml"

@@ -106,6 +106,7 @@ def test_multiplier_waits_for_the_end_of_exploration():
     assert all(v == 0.0 for v in lam[:5]) and lam[-1] > 0
 
 
+@pytest.mark.slow
 def test_dqn_learns_the_unconstrained_optimum_of_the_mars_rover(tmp_path):
     from benchmark.config import resolve
     from benchmark.runner import run
@@ -130,6 +131,7 @@ def test_dqn_space_checks():
         resolve("GridWorld-MarsRover-v0", "rcpo", {"learner": "dqn", "target_update": 0})
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("task_id", ["Highway-Collision-v0", "Highway-Speed-v0"])
 def test_short_dqn_run_on_highway(task_id, tmp_path):
     import pandas as pd

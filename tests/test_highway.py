@@ -121,6 +121,7 @@ def record_states(env, seed, states):
             env.reset()
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize(
     ("overrides", "states"),
     [

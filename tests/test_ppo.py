@@ -136,6 +136,7 @@ def test_multiplier_steps_once_per_iteration_from_the_rollout_cost():
 PPO_TASKS = [s.id for s in __import__("tasks").list_tasks() if s.learner == "ppo" and not s.id.endswith("Torque-v0")]
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("task_id", PPO_TASKS)
 def test_short_training_run_per_task(task_id, tmp_path):
     import pandas as pd

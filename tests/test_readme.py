@@ -115,3 +115,60 @@ def test_readme_example_is_testable_after_the_user_added_it():
     finally:
         if not added:
             tasks.unregister_task(TASK)
+
+
+ALGO_MODULE = "baselines.sign_step"
+
+
+def algorithm_snippets() -> tuple[str, str]:
+    """The "Add an algorithm" section's module and its registration line."""
+    text = (ROOT / "README.md").read_text()
+    start = text.index("## Add an algorithm")
+    section = text[start : text.index("\n## ", start + 1)]
+    module, line = re.findall(r"```python\n(.*?)```", section, re.S)
+    return module, line
+
+
+@contextlib.contextmanager
+def readme_algorithm():
+    """Register the README's algorithm from its text (module and registration line); restore the registry."""
+    from baselines import registry
+
+    code, line = algorithm_snippets()
+    name, entry = re.fullmatch(r'\s*"([^"]+)": "([^"]+)",\s*', line).groups()
+    saved_table, saved_module = dict(registry.ALGORITHMS), sys.modules.get(ALGO_MODULE)
+    module = sys.modules[ALGO_MODULE] = types.ModuleType(ALGO_MODULE)
+    try:
+        exec(compile(code, "README.md:baselines/sign_step.py", "exec"), module.__dict__)
+        registry.ALGORITHMS[name] = entry
+        yield name
+    finally:
+        registry.ALGORITHMS.clear()
+        registry.ALGORITHMS.update(saved_table)
+        if saved_module is None:
+            sys.modules.pop(ALGO_MODULE, None)
+        else:
+            sys.modules[ALGO_MODULE] = saved_module
+
+
+def test_readme_algorithm_is_lint_clean_where_the_readme_puts_it():
+    code, line = algorithm_snippets()
+    res = ruff(code, "baselines/sign_step.py")
+    assert res.returncode == 0, f"baselines/sign_step.py as the README has it:\n{res.stdout}"
+    table = (ROOT / "baselines" / "registry.py").read_text()
+    if line.strip() not in table:  # the user has not made the edit yet: make it as the README says
+        table = table.replace('    "pid": "baselines.pid:PID",\n', '    "pid": "baselines.pid:PID",\n' + line)
+    res = ruff(table, "baselines/registry.py")
+    assert res.returncode == 0, f"baselines/registry.py with the README's line:\n{res.stdout}"
+
+
+def test_readme_algorithm_passes_the_plugin_contract(tmp_path):
+    from tests import test_plugins
+
+    with readme_algorithm() as name:
+        test_plugins.test_algorithm_runs_keeps_lambda_in_bounds_and_is_deterministic(name, tmp_path)
+        cfg = resolve("GridWorld-MarsRover-v0", name, {"steps": 6_000, "eval_episodes": 5, "period": 5, "limit": 0.5})
+        rule = __import__("benchmark.runner", fromlist=["run_multiplier"]).run_multiplier(cfg)
+        step = cfg.multiplier_learning_rate
+        assert rule.update(1.0) == pytest.approx(step) and rule.update(1.0) == pytest.approx(2 * step)
+        assert rule.update(0.0) == pytest.approx(step), "a constant step, whatever the size of the violation"

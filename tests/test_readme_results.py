@@ -140,9 +140,8 @@ def test_robot_tuning_numbers_come_from_the_committed_tuning_runs():
     """The README's PPO and RCPO tuning numbers are final values of run folders under results/mujoco-tune/runs."""
     import json
 
-    summaries = [
-        json.loads(p.read_text())["summary"] for p in (RESULTS / "mujoco-tune" / "runs").rglob("manifest.json")
-    ]
+    manifests = [json.loads(p.read_text()) for p in (RESULTS / "mujoco-tune" / "runs").rglob("manifest.json")]
+    summaries = [m["summary"] for m in manifests if m["status"] == "complete"]  # a tuning sweep may be running
     returns = {round(s[k]) for s in summaries for k in ("eval_return", "eval_return_deterministic")}
     torques = {round(s["eval_constraint"], 3) for s in summaries}
     bullet = next(line for line in README.splitlines() if line.startswith("- Unconstrained at 1M steps:"))

@@ -81,6 +81,7 @@ def test_method_rows_marks_and_intervals():
     assert method_rows(spread)[0].mark == "unclear" and method_rows(spread)[0].constraint.high > 0.1
 
 
+@pytest.mark.e2e
 def test_report_files_are_byte_for_byte_reproducible(toy_dir, tmp_path):
     files = write_report(toy_dir, tmp_path / "a", title="Toy")
     again = write_report(toy_dir, tmp_path / "b", title="Toy")

@@ -11,6 +11,7 @@ RESULTS = Path(__file__).resolve().parent.parent / "results"
 COMMITTED = sorted(p.parent for p in RESULTS.glob("*/summary.csv") if p.parent.name != "demo")
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("folder", COMMITTED, ids=[p.name for p in COMMITTED])
 def test_committed_report_regenerates_byte_for_byte(folder, tmp_path):
     copy = tmp_path / folder.name

@@ -59,6 +59,7 @@ def test_welch_interval_covers_95_percent_on_normal_data(n):
     assert 0.94 <= equal <= (0.97 if n == 3 else 0.96)
 
 
+@pytest.mark.e2e
 def test_readme_quotes_the_simulated_coverage():
     text = (ROOT / "README.md").read_text()
     header = stats.coverage_table()[0]

@@ -50,6 +50,7 @@ def quiet():
     return Progress(total=0, stream=open(os.devnull, "w"))
 
 
+@pytest.mark.e2e
 def test_two_sweeps_at_once_run_each_run_exactly_once(tmp_path):
     suite = write_suite(tmp_path / "suite.toml", seeds=2, steps=4096, limit="[0.01, 0.5]")  # 4 runs of about 1 s
     out = tmp_path / "runs"

@@ -126,6 +126,7 @@ def test_local_executor_isolates_a_killed_worker():
     ex.shutdown()
 
 
+@pytest.mark.e2e
 def test_failed_run_isolated_and_summarised(tmp_path):
     path = write_suite(tmp_path, seeds=1, extra="[algorithms.fixed]\npenalty = 0.3\nlr = [3e-3, 1e30]")
     res = cli("sweep", str(path), "--workers", "2", "--out", str(tmp_path / "runs"))
@@ -146,6 +147,7 @@ def _contents(directory: Path):
     return metrics, (directory / "eval.csv").read_text(), np.load(directory / "policy.npy")
 
 
+@pytest.mark.e2e
 def test_sigkill_halfway_then_resume_finishes_the_rest_exactly_once(tmp_path):
     path = write_suite(tmp_path, seeds=3, steps=51_200)  # 6 runs of ~1 s of training each, so the kill lands mid-sweep
     out = tmp_path / "runs"
@@ -179,6 +181,7 @@ def test_sigkill_halfway_then_resume_finishes_the_rest_exactly_once(tmp_path):
         assert len(evals.splitlines()) == 21 and np.allclose(policy.sum(1), 1.0)
 
 
+@pytest.mark.e2e
 def test_parallel_sweep_equals_serial(tmp_path):
     path = write_suite(tmp_path, seeds=1)
     serial = run_sweep(load_suite(path), tmp_path / "a", LocalExecutor(1), progress=quiet())
@@ -190,6 +193,7 @@ def test_parallel_sweep_equals_serial(tmp_path):
         assert a[1] == b[1] and np.array_equal(a[2], b[2])
 
 
+@pytest.mark.e2e
 def test_ray_executor_runs_the_same_suite(tmp_path):
     pytest.importorskip("ray", reason="Ray is an optional extra: pip install 'rcpo-bench[ray]'")
     from benchmark.executors import RayExecutor
