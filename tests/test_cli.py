@@ -16,6 +16,7 @@ def cli(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True, text=True, cwd=cwd)
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
@@ -106,12 +107,14 @@ def test_run_writes_the_run_directory_and_is_deterministic(tmp_path):
     pd.testing.assert_frame_equal(evals, pd.read_csv(other / "eval.csv"))
 
 
+@pytest.mark.e2e
 def test_oracle_command_prints_the_criterion():
     res = cli("oracle", TASK, "--limit", "0.5")
     assert res.returncode == 0, res.stderr
     assert "criterion: undiscounted" in res.stdout and "λ* =" in res.stdout
 
 
+@pytest.mark.e2e
 def test_list_shows_tasks_and_algorithms():
     res = cli("list")
     assert res.returncode == 0

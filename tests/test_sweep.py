@@ -47,6 +47,7 @@ def quiet():
     return Progress(total=0, stream=open(os.devnull, "w"))
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize(
     ("extra", "needle"),
     [
