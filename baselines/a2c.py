@@ -177,7 +177,6 @@ def train_a2c(
 
     obs = torch.as_tensor(env.reset())
     track = ConstraintTracker(constraint, multiplier, n_envs, cfg.gamma, log, penalty_offset)
-    losses = {"policy_loss": [], "value_loss": [], "entropy": []}
     tracker = _EpisodeTracker(n_envs) if trajectory_penalty else None
 
     for update in range(1, n_updates + 1):
@@ -238,15 +237,11 @@ def train_a2c(
         loss.backward()
         nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)
         optimizer.step()
-        losses["policy_loss"].append(policy_loss.item())
-        losses["value_loss"].append(value_loss.item())
-        losses["entropy"].append(entropy.item())
+        track.record(policy_loss=policy_loss.item(), value_loss=value_loss.item(), entropy=entropy.item())
 
         # MULTIPLIER UPDATE (slow timescale) from the period's Ĵ_C (`ConstraintTracker.end_period`).
         if update % cfg.period == 0 or update == n_updates:
-            track.end_period(update * n_envs * n_steps, **{k: float(np.mean(v)) for k, v in losses.items()})
-            for v in losses.values():
-                v.clear()
+            track.end_period(update * n_envs * n_steps)
     return net
 
 
@@ -307,17 +302,9 @@ class A2C(Learner):
 
     def train(self, run: TrainingRun) -> A2CPolicy:
         """`train_a2c` on the run's env."""
-        net = train_a2c(
-            run.make_env(self.config.num_envs),
-            run.multiplier,
-            self.config,
-            steps=run.steps,
-            seed=run.seed,
-            constraint=run.constraint,
-            log=run.log,
-            trajectory_penalty=run.penalty == "trajectory",
-            penalty_offset=run.penalty_offset,
-        )
+        trajectory = run.penalty == "trajectory"
+        env = run.make_env(self.config.num_envs)
+        net = train_a2c(env, run.multiplier, self.config, trajectory_penalty=trajectory, **run.loop_args())
         return A2CPolicy(net)
 
     def load(self, directory: Path, task: str) -> A2CPolicy:

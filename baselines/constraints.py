@@ -121,6 +121,7 @@ class ConstraintTracker:
         gamma: the learner's discount (for ``discounted`` constraints).
         log: receives each period's metrics row (DESIGN.md columns: raw reward and raw cost), or None.
         penalty_offset: the offset of `baselines.multipliers.penalised_reward` (α for the ``lagrangian`` shape).
+        metrics: names of the learner metrics `record` collects, so every row has them (NaN before the first).
     """
 
     def __init__(
@@ -131,12 +132,14 @@ class ConstraintTracker:
         gamma: float,
         log: Callable[[dict], None] | None = None,
         penalty_offset: float = 0.0,
+        metrics: tuple[str, ...] = (),
     ):
         self.kind, self.multiplier, self.log = kind, multiplier, log
         self.penalty_offset = float(penalty_offset)
         self.episodes = EpisodeAccumulator(n_envs, gamma)
         self.finished: dict[str, list] = {"return": [], "cost": [], "disc_cost": [], "length": []}
         self.step_cost, self.steps = 0.0, 0
+        self.recorded: dict[str, list[float]] = {k: [] for k in metrics}
         self.start = time.perf_counter()
 
     @property
@@ -166,6 +169,11 @@ class ConstraintTracker:
             self.finished[key].extend(values)
         return episode_constraint(self.kind, ended["cost"], ended["disc_cost"], ended["length"])
 
+    def record(self, **values: float) -> None:
+        """Add learner metrics of one update (losses, ...); the period's row has their means (NaN if none)."""
+        for key, value in values.items():
+            self.recorded.setdefault(key, []).append(value)
+
     @staticmethod
     def check_loss(loss: float, where: str) -> None:
         """Raise `NonFiniteError` for a NaN or infinite loss (``where`` names the update)."""
@@ -175,7 +183,8 @@ class ConstraintTracker:
     def end_period(self, env_steps: int, warmed_up: bool = True, **columns: float) -> float:
         """Close an update period: Ĵ_C, λ's step (if it may move), the metrics row; return Ĵ_C (NaN if none).
 
-        ``columns`` are the learner's own metrics (losses, ε, ...), appended to the row.
+        The row ends with the means of what `record` collected in the period and then ``columns``, the learner's
+        own values (ε, ...).
         """
         f = self.finished
         n = len(f["return"])
@@ -192,9 +201,10 @@ class ConstraintTracker:
             "multiplier": self.multiplier.value,
             "constraint_estimate": estimate,
             "step_cost": self.step_cost / self.steps if self.steps else float("nan"),
+            **{k: float(np.mean(v)) if v else float("nan") for k, v in self.recorded.items()},
             **columns,
         }
-        for v in f.values():
+        for v in [*f.values(), *self.recorded.values()]:
             v.clear()
         self.step_cost, self.steps = 0.0, 0
         if self.log is not None:

@@ -198,8 +198,7 @@ def train_dqn(
     n_vector_steps = max(1, steps // n_envs)
     decay_steps = max(1, int(cfg.eps_fraction * n_vector_steps))
 
-    track = ConstraintTracker(constraint, multiplier, n_envs, cfg.gamma, log, penalty_offset)
-    stats = {"td_loss": [], "q_mean": []}
+    track = ConstraintTracker(constraint, multiplier, n_envs, cfg.gamma, log, penalty_offset, ("td_loss", "q_mean"))
     gradient_steps = 0
 
     for step in range(1, n_vector_steps + 1):
@@ -246,15 +245,11 @@ def train_dqn(
             gradient_steps += 1
             if gradient_steps % cfg.target_update == 0:
                 target.load_state_dict(q.state_dict())
-            stats["td_loss"].append(loss.item())
-            stats["q_mean"].append(q_taken.mean().item())
+            track.record(td_loss=loss.item(), q_mean=q_taken.mean().item())
 
         # MULTIPLIER UPDATE (slow timescale) from the period's Ĵ_C; λ waits for the ε decay (module docstring).
         if step % cfg.period == 0 or step == n_vector_steps:
-            means = {k: float(np.mean(v)) if v else float("nan") for k, v in stats.items()}
-            track.end_period(step * n_envs, warmed_up=step > decay_steps, epsilon=epsilon, **means)
-            for v in stats.values():
-                v.clear()
+            track.end_period(step * n_envs, warmed_up=step > decay_steps, epsilon=epsilon)
     return q
 
 
@@ -302,16 +297,7 @@ class DQN(Learner):
 
     def train(self, run: TrainingRun) -> GreedyPolicy:
         """`train_dqn` on the run's env."""
-        q = train_dqn(
-            run.make_env(self.config.num_envs),
-            run.multiplier,
-            self.config,
-            steps=run.steps,
-            seed=run.seed,
-            constraint=run.constraint,
-            log=run.log,
-            penalty_offset=run.penalty_offset,
-        )
+        q = train_dqn(run.make_env(self.config.num_envs), run.multiplier, self.config, **run.loop_args())
         return GreedyPolicy(q)
 
     def load(self, directory: Path, task: str) -> GreedyPolicy:

@@ -100,6 +100,16 @@ class TrainingRun:
 
         return tasks.make_vec(self.task, n_envs, seed=self.seed)
 
+    def loop_args(self) -> dict[str, Any]:
+        """The keyword arguments the training loops share: budget, seed, constraint kind, logger, penalty offset."""
+        return {
+            "steps": self.steps,
+            "seed": self.seed,
+            "constraint": self.constraint,
+            "log": self.log,
+            "penalty_offset": self.penalty_offset,
+        }
+
     def tracker(self, n_envs: int, gamma: float) -> ConstraintTracker:
         """The run's constraint tracker for a learner with ``n_envs`` copies and discount ``gamma``."""
         return ConstraintTracker(self.constraint, self.multiplier, n_envs, gamma, self.log, self.penalty_offset)

@@ -34,7 +34,13 @@ def _save(fig, path: Path) -> list[Path]:
 def _style(label: str, fixed_labels: list[str]):
     import matplotlib
 
-    named = {"rcpo": ("tab:blue", 2.0, "*"), "lagrange": ("tab:red", 1.6, "D"), "unconstrained": ("k", 1.2, "s")}
+    named = {
+        "rcpo": ("tab:blue", 2.0, "*"),
+        "pid": ("tab:orange", 1.8, "P"),
+        "lagrange": ("tab:red", 1.6, "D"),
+        "unconstrained": ("k", 1.2, "s"),
+        "do-nothing": ("0.5", 1.2, "X"),
+    }
     if label in named:
         return named[label]
     cmap = matplotlib.colormaps["viridis"]
