@@ -67,7 +67,7 @@ class PIDMultiplier(LearnedMultiplier):
 
 @dataclasses.dataclass
 class PIDGains:
-    """The gains of `PIDMultiplier` (defaults chosen on the tuning robot: ``tasks/hyperparams.toml``).
+    """The gains of `PIDMultiplier` (defaults chosen on the tuning robot: ``benchmark/suites/mujoco-tune.toml``).
 
     Attributes:
         pid_kp, pid_ki, pid_kd: K_P, K_I, K_D, all ≥ 0.

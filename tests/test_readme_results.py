@@ -151,3 +151,22 @@ def test_robot_tuning_numbers_come_from_the_committed_tuning_runs():
     rcpo = re.search(r"RCPO ends at torque ([\d.]+)\n?≤ 0.25 with return ([\d,]+) \(mean action ([\d,]+)\)", README)
     assert rcpo and float(rcpo[1]) in torques
     assert {int(rcpo[2].replace(",", "")), int(rcpo[3].replace(",", ""))} <= returns
+
+
+def test_pid_tuning_numbers_come_from_the_committed_tuning_runs():
+    """The README's PID-Lagrangian gain choice quotes the final torque and return of the pid tuning runs."""
+    import json
+
+    runs = {}
+    for p in (RESULTS / "mujoco-tune" / "runs" / "Hopper-Torque-v1" / "pid").rglob("manifest.json"):
+        m = json.loads(p.read_text())
+        if m["status"] == "complete":
+            runs.setdefault(m["config"]["algo_params"]["pid_kp"], {})[m["seed"]] = m["summary"]
+    text = " ".join(README.split())
+    for kp in (1, 5):
+        found = re.search(rf"K_P = {kp} (?:ends )?at (?:torque )?([\d.]+) / ([\d.]+) / ([\d.]+) with (?:returns )?"
+                          r"([\d,]+) / ([\d,]+) / ([\d,]+)", text)  # fmt: skip
+        assert found, f"the README's K_P = {kp} sentence"
+        by_seed = [runs[float(kp)][seed] for seed in (100, 101, 102)]
+        assert [float(found[i]) for i in (1, 2, 3)] == [round(s["eval_constraint"], 3) for s in by_seed]
+        assert [int(found[i].replace(",", "")) for i in (4, 5, 6)] == [round(s["eval_return"]) for s in by_seed]
