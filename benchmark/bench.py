@@ -4,9 +4,9 @@ For each task (with its learner and settings from ``tasks/hyperparams.toml``):
 
 - **env-only**: gymnasium's ``SyncVectorEnv`` of the task (as many copies as the learner uses, same-step autoreset)
   stepped with uniform random actions: the cost of simulation alone, none of our code;
-- **training**: the whole RCPO loop of the task's learner (`benchmark.runner`'s training call: PPO through rsl-rl,
-  DQN or A2C, with cost plumbing and metrics logging), timed between its first and last metrics rows, so env and
-  learner construction and the first period (DQN's learning starts) are outside the timing.
+- **training**: the whole RCPO loop of the task's learner plug-in (`benchmark.runner.train`, with cost plumbing and
+  metrics logging), timed between its first and last metrics rows, so env and learner construction and the first
+  period (e.g. DQN's learning starts) are outside the timing.
 
 Both are measured in turns, ``--repetitions`` times on the same seed (the same workload each time), after one
 warm-up of each. Timings on a shared VM drift by tens of percent from one minute to the next, so each repetition's
