@@ -37,6 +37,12 @@ def learner(name: str) -> type:
     return _load(LEARNERS, "learner", name)
 
 
+def make_learner(name: str, params: dict):
+    """The learner ``name`` holding its validated ``Config(**params)``."""
+    cls = learner(name)
+    return cls(cls.Config(**params))
+
+
 def algorithm(name: str) -> type:
     """The algorithm class (`baselines.multipliers.Algorithm`) registered as ``name``; ValueError as `learner`."""
     return _load(ALGORITHMS, "algorithm", name)

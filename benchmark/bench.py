@@ -81,8 +81,7 @@ def measure_task(task: str, steps: int | None, repetitions: int, overrides: dict
     from benchmark.config import resolve
 
     cfg = resolve(task, "rcpo", overrides)
-    cls = registry.learner(cfg.learner)
-    learner = cls(cls.Config(**cfg.learner_params))
+    learner = registry.make_learner(cfg.learner, cfg.learner_params)
     num_envs = learner.config.num_envs
     period_steps = learner.period_env_steps()
     steps = steps or 11 * period_steps  # ten timed periods

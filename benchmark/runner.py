@@ -104,7 +104,7 @@ def evaluate_episodes(task: str, act: Callable[[np.ndarray], np.ndarray], cfg: R
 
 def _train(cfg: RunConfig, spec, multiplier, log) -> tuple[Policy, float]:
     """Train with the run's learner plug-in (or build the untrained policy); return it and the learner's γ."""
-    learner = registry.learner(cfg.learner)(registry.learner(cfg.learner).Config(**cfg.learner_params))
+    learner = registry.make_learner(cfg.learner, cfg.learner_params)
     algorithm = registry.algorithm(cfg.algo)
     if not algorithm.trains:
         return algorithm.untrained_policy(cfg), learner.config.gamma
@@ -134,8 +134,7 @@ def load_trained(directory: Path | str) -> Policy:
     from benchmark.store import read_manifest
 
     config = read_manifest(Path(directory))["config"]
-    cls = registry.learner(config["learner"])
-    return cls(cls.Config(**config["learner_params"])).load(Path(directory), config["task"])
+    return registry.make_learner(config["learner"], config["learner_params"]).load(Path(directory), config["task"])
 
 
 def run_multiplier(cfg: RunConfig):

@@ -36,8 +36,7 @@ def _task_for(learner: str) -> str:
 def _tiny(task: str, algo: str, learner: str, **extra) -> dict:
     """Overrides for a run of two update periods of the learner's defaults on ``task``."""
     cfg = resolve(task, algo, {"learner": learner, **extra})
-    cls = registry.learner(learner)
-    period = cls(cls.Config(**cfg.learner_params)).period_env_steps()
+    period = registry.make_learner(learner, cfg.learner_params).period_env_steps()
     return {"learner": learner, "steps": 2 * period, "eval_episodes": 2, **extra}
 
 
@@ -96,7 +95,7 @@ def test_learner_trains_saves_loads_and_acts_the_same(learner, tmp_path):
     trained, _ = train(cfg)
     trained.save(tmp_path)
     again = load_trained(directory)
-    fresh = registry.learner(learner)(registry.learner(learner).Config(**cfg.learner_params)).load(tmp_path, task)
+    fresh = registry.make_learner(learner, cfg.learner_params).load(tmp_path, task)
     for mode in loaded.modes:
         trained.seed(5)  # one after the other: a policy may sample from a global generator (torch's)
         a = trained.act(obs, mode)
