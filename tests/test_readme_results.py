@@ -76,7 +76,7 @@ def test_mujoco_table_matches_the_lite_summary():
 def test_gridworld_table_matches_the_suite_summary():
     s = pd.read_csv(RESULTS / "gridworld" / "summary.csv")
     rows = {a: rows_at(s, MARS, a) for a in (0.01, 0.5)}
-    names = {"RCPO": "rcpo", "Lagrange": "lagrange", "unconstrained": "unconstrained"}
+    names = {"RCPO": "rcpo", "PID": "pid", "Lagrange": "lagrange", "unconstrained": "unconstrained"}
     table = readme_table("| method | α = 0.01: exact J_C [95% CI]")
     assert len(table) == len(rows[0.01])
     for name, cost_low, gap_low, cost_high, gap_high in table:
