@@ -28,8 +28,6 @@ import numpy as np
 
 from baselines.multipliers import Multiplier, penalised_reward
 
-EPISODE_KINDS = ("discounted", "probability", "sum")  # kinds estimated from finished episodes only
-
 
 class NonFiniteError(RuntimeError):
     """A NaN or infinity appeared in the env's reward or cost or in the learner's loss."""

@@ -9,8 +9,8 @@ learner runs it unchanged: it sees λ only.
 from __future__ import annotations
 
 import dataclasses
-import math
 
+from baselines.learner import check_fields
 from baselines.multipliers import Algorithm, LearnedMultiplier, Multiplier, check_finite
 
 
@@ -81,11 +81,8 @@ class PIDGains:
     pid_relative: bool = True
 
     def __post_init__(self):
-        """Refuse a negative or non-finite gain, naming it."""
-        for key in ("pid_kp", "pid_ki", "pid_kd"):
-            value = getattr(self, key)
-            if not math.isfinite(value) or value < 0:
-                raise ValueError(f"{key}={value!r} must be finite and >= 0")
+        """Refuse a negative or non-finite gain, naming it (`baselines.learner.check_fields`)."""
+        check_fields(self)
 
 
 class PID(Algorithm):

@@ -244,7 +244,7 @@ def run_claimed(cfg: RunConfig, directory: Path, progress=sys.stderr) -> dict[st
         probabilities = policy.action_probabilities() if tasks.is_tabular(cfg.task) else None
         if probabilities is not None:
             write_atomic(directory / POLICY_FILE, lambda f: np.save(f, probabilities))
-            summary.update(exact_summary(cfg.task, cfg.limit, load_policy(directory)))
+            summary.update(exact_summary(cfg.task, cfg.limit, probabilities))
         outputs = sorted(p.name for p in directory.iterdir() if p.name in OUTPUT_FILES)
         manifest.update(env_steps=env_steps, summary=summary, files=file_records(directory, outputs))
     except BaseException as e:
@@ -265,8 +265,3 @@ def run_claimed(cfg: RunConfig, directory: Path, progress=sys.stderr) -> dict[st
     manifest.update(status="complete", end_time=_now(), wall_s=round(time.perf_counter() - start, 3))
     write_json_atomic(directory / "manifest.json", manifest)
     return manifest
-
-
-def load_policy(directory: Path | str) -> np.ndarray:
-    """The saved final policy ``π[s, a]`` of a tabular run."""
-    return np.load(Path(directory) / POLICY_FILE)

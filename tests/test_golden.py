@@ -78,8 +78,7 @@ def test_training_is_bit_identical_to_the_recorded_rows(case, tmp_path):
             writer.writeheader()
             writer.writerows(got)
     with golden.open() as f:
-        want = [{k: v for k, v in row.items() if v != "" or k in ("file",)} for row in csv.DictReader(f)]
-    want = [{k: v for k, v in row.items() if v != ""} for row in want]
+        want = [{k: v for k, v in row.items() if v != ""} for row in csv.DictReader(f)]
     recorded = set().union(*want)
     got = [{k: v for k, v in row.items() if v != "" and (k in recorded or k not in ADDED_COLUMNS)} for row in got]
     assert len(got) == len(want)
