@@ -18,6 +18,21 @@ an outcome of the task. Exploration is ε-greedy with ε decayed linearly; the f
 its constraint violation does not depend on λ, and integrating it only winds λ up (measured on the Mars rover: λ
 reached its cap of 100 during the decay, and Q learnt to stand still until the time limit).
 
+With ``split_q`` the network has two heads, ``Q_R`` for the reward and ``Q_C`` for the cost, and the penalised
+value is their combination at the current λ (the same Bellman target, decomposed):
+
+    a*  = argmax_a' [Q_R,target(s', a') − λ·Q_C,target(s', a')]
+    y_R = r + γ (1 − terminated) Q_R,target(s', a*)
+    y_C = (c − offset) + γ (1 − terminated) Q_C,target(s', a*)
+    loss = Huber(Q_R(s, a) − y_R) + Huber(Q_C(s, a) − y_C),     acting greedily in Q_R − λ·Q_C
+
+``Q_R − λ·Q_C`` then satisfies ``y = r − λ·(c − offset) + γ (1 − terminated) max_a' (Q_R − λ·Q_C)(s', a')``, the
+single head's target, so at a fixed λ both learn the same fixed point. What differs is what a change of λ does:
+one head has to re-learn its values by regression after every step of λ, two heads are re-priced at once. (On
+Highway-Collision a single head did not follow a rising λ: at λ = 54 its greedy policy crashed as often as the
+unconstrained one, while the same network trained at a frozen λ = 30 had learnt to brake; `tasks/hyperparams.toml`.)
+The final greedy policy acts at the final λ, saved with the network.
+
 With a frozen multiplier (``fixed``, ``unconstrained``) this is exactly the same loop.
 """
 
@@ -63,6 +78,7 @@ class DQNConfig:
             until the time limit; exact J_R −2.0).
         max_grad_norm: gradient-norm clip.
         period: vector steps per multiplier update and per metrics row.
+        split_q: learn the reward and the cost in two heads, acting on ``Q_R − λ·Q_C`` (module docstring).
     """
 
     num_envs: int = 8
@@ -81,6 +97,7 @@ class DQNConfig:
     hidden_layers: int = 2
     max_grad_norm: float = 10.0
     period: int = 100
+    split_q: bool = False
 
     def __post_init__(self):
         """Refuse a bad value, naming it (`baselines.learner.check_fields`)."""
@@ -91,26 +108,49 @@ class DQNConfig:
 
 
 class QNetwork(nn.Module):
-    """An MLP from an observation to one Q-value per action; integer observations (a ``Discrete`` space) one-hot."""
+    """An MLP from an observation to one Q-value per action; integer observations (a ``Discrete`` space) one-hot.
+
+    With ``split=True`` it has a reward head and a cost head (`heads`), and its Q-values are ``Q_R − λ·Q_C`` at the
+    λ in its ``penalty`` buffer (saved with the weights).
+    """
 
     def __init__(
-        self, n_states: int | None, obs_shape: tuple[int, ...], n_actions: int, hidden: int, hidden_layers: int
+        self,
+        n_states: int | None,
+        obs_shape: tuple[int, ...],
+        n_actions: int,
+        hidden: int,
+        hidden_layers: int,
+        split: bool = False,
     ):
         """Create the network for ``n_states`` integer observations, or (``n_states=None``) flattened arrays."""
         super().__init__()
-        self.n_states = n_states
+        self.n_states, self.n_actions, self.split = n_states, n_actions, split
         n_in = n_states or int(np.prod(obs_shape))
         sizes = [n_in] + [hidden] * hidden_layers
         body = []
         for a, b in itertools.pairwise(sizes):
             body += [nn.Linear(a, b), nn.ReLU()]
-        self.net = nn.Sequential(*body, nn.Linear(sizes[-1], n_actions))
+        self.net = nn.Sequential(*body, nn.Linear(sizes[-1], n_actions * (2 if split else 1)))
+        if split:
+            self.register_buffer("penalty", torch.zeros(()))
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        """Q-values ``[batch, actions]`` of a batch of observations."""
+    def heads(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(Q_R, Q_C)``, each ``[batch, actions]``, of a split network."""
+        out = self._raw(obs)
+        return out[:, : self.n_actions], out[:, self.n_actions :]
+
+    def _raw(self, obs: torch.Tensor) -> torch.Tensor:
         if self.n_states is not None:
             return self.net(nn.functional.one_hot(obs.long(), self.n_states).float())
         return self.net(obs.reshape(len(obs), -1).float())
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Q-values ``[batch, actions]`` of a batch of observations (split: ``Q_R − λ·Q_C``)."""
+        if self.split:
+            q_r, q_c = self.heads(obs)
+            return q_r - self.penalty * q_c
+        return self._raw(obs)
 
     @torch.no_grad()
     def action_probabilities(self) -> np.ndarray:
@@ -134,6 +174,27 @@ def dqn_targets(
     """
     penalised = penalised_reward(reward, cost, penalty, penalty_offset)
     return penalised + gamma * (1.0 - terminated.float()) * next_q_max
+
+
+def split_targets(
+    reward: torch.Tensor,
+    cost: torch.Tensor,
+    penalty: float,
+    next_q_r: torch.Tensor,
+    next_q_c: torch.Tensor,
+    terminated: torch.Tensor,
+    gamma: float,
+    penalty_offset: float = 0.0,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(y_R, y_C)`` of the split heads: both bootstrapped at ``a* = argmax_a' Q_R − λ·Q_C`` (module docstring).
+
+    ``next_q_r``, ``next_q_c``: the target network's heads at s', ``[batch, actions]``.
+    """
+    best = (next_q_r - penalty * next_q_c).argmax(-1, keepdim=True)
+    alive = gamma * (1.0 - terminated.float())
+    y_r = reward + alive * next_q_r.gather(1, best).squeeze(1)
+    y_c = (cost - penalty_offset) + alive * next_q_c.gather(1, best).squeeze(1)
+    return y_r, y_c
 
 
 class ReplayBuffer:
@@ -190,8 +251,8 @@ def train_dqn(
     n_actions = env.n_actions
     obs = env.reset()
     obs_shape = tuple(np.shape(obs)[1:])
-    q = QNetwork(env.n_states, obs_shape, n_actions, cfg.hidden, cfg.hidden_layers)
-    target = QNetwork(env.n_states, obs_shape, n_actions, cfg.hidden, cfg.hidden_layers)
+    q = QNetwork(env.n_states, obs_shape, n_actions, cfg.hidden, cfg.hidden_layers, cfg.split_q)
+    target = QNetwork(env.n_states, obs_shape, n_actions, cfg.hidden, cfg.hidden_layers, cfg.split_q)
     target.load_state_dict(q.state_dict())
     optimizer = torch.optim.Adam(q.parameters(), lr=cfg.lr)
     buffer = ReplayBuffer(cfg.buffer_size, obs_shape, np.int64 if env.n_states else np.float32, rng)
@@ -200,6 +261,8 @@ def train_dqn(
 
     track = ConstraintTracker(constraint, multiplier, n_envs, cfg.gamma, log, penalty_offset, ("td_loss", "q_mean"))
     gradient_steps = 0
+    if cfg.split_q:  # the heads are combined at the current λ (acting); it changes only at the end of a period
+        q.penalty.fill_(track.penalty)
 
     for step in range(1, n_vector_steps + 1):
         # ACT: ε-greedy on the online network.
@@ -224,19 +287,35 @@ def train_dqn(
             if cfg.lr_decay:
                 optimizer.param_groups[0]["lr"] = cfg.lr * (1.0 - (step - 1) / n_vector_steps)
             batch = buffer.sample(cfg.batch_size)
-            with torch.no_grad():
-                next_q_max = target(batch["next_obs"]).max(-1).values
-            y = dqn_targets(
-                batch["reward"],
-                batch["cost"],
-                track.penalty,
-                next_q_max,
-                batch["terminated"],
-                cfg.gamma,
-                penalty_offset,
-            )
-            q_taken = q(batch["obs"]).gather(1, batch["action"][:, None]).squeeze(1)
-            loss = nn.functional.smooth_l1_loss(q_taken, y)
+            taken = batch["action"][:, None]
+            if cfg.split_q:
+                with torch.no_grad():
+                    y_r, y_c = split_targets(
+                        batch["reward"],
+                        batch["cost"],
+                        track.penalty,
+                        *target.heads(batch["next_obs"]),
+                        batch["terminated"],
+                        cfg.gamma,
+                        penalty_offset,
+                    )
+                q_r, q_c = (h.gather(1, taken).squeeze(1) for h in q.heads(batch["obs"]))
+                loss = nn.functional.smooth_l1_loss(q_r, y_r) + nn.functional.smooth_l1_loss(q_c, y_c)
+                q_taken = q_r - track.penalty * q_c
+            else:
+                with torch.no_grad():
+                    next_q_max = target(batch["next_obs"]).max(-1).values
+                y = dqn_targets(
+                    batch["reward"],
+                    batch["cost"],
+                    track.penalty,
+                    next_q_max,
+                    batch["terminated"],
+                    cfg.gamma,
+                    penalty_offset,
+                )
+                q_taken = q(batch["obs"]).gather(1, taken).squeeze(1)
+                loss = nn.functional.smooth_l1_loss(q_taken, y)
             track.check_loss(loss.item(), f"env step {step * n_envs}")
             optimizer.zero_grad()
             loss.backward()
@@ -250,6 +329,8 @@ def train_dqn(
         # MULTIPLIER UPDATE (slow timescale) from the period's Ĵ_C; λ waits for the ε decay (module docstring).
         if step % cfg.period == 0 or step == n_vector_steps:
             track.end_period(step * n_envs, warmed_up=step > decay_steps, epsilon=epsilon)
+            if cfg.split_q:
+                q.penalty.fill_(track.penalty)
     return q
 
 
@@ -309,6 +390,6 @@ class DQN(Learner):
         obs, act = observation_action_spaces(task)
         n_states = int(obs.n) if isinstance(obs, spaces.Discrete) else None
         shape = () if n_states else tuple(obs.shape)
-        q = QNetwork(n_states, shape, int(act.n), self.config.hidden, self.config.hidden_layers)
+        q = QNetwork(n_states, shape, int(act.n), self.config.hidden, self.config.hidden_layers, self.config.split_q)
         q.load_state_dict(torch.load(Path(directory) / MODEL_FILE, weights_only=True))
         return GreedyPolicy(q)

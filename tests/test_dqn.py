@@ -146,3 +146,60 @@ def test_short_dqn_run_on_highway(task_id, tmp_path):
     assert len(metrics) == 4 and metrics["td_loss"].iloc[1:].notna().all()
     evals = pd.read_csv(next(tmp_path.rglob("eval.csv")))
     assert list(evals["policy"]) == ["greedy", "greedy"] and evals["cost"].ge(0).all()
+
+
+def test_split_targets_by_hand():
+    # λ = 2, γ = 0.9, offset 0.25. s' heads: Q_R = [3, 5], Q_C = [0, 2] → Q_R − λ·Q_C = [3, 1]: a* = 0 (not the
+    # reward head's argmax). Running: y_R = 1 + 0.9·3 = 3.7, y_C = (0.5 − 0.25) + 0.9·0 = 0.25. Terminated: y_R = 1,
+    # y_C = 0.25.
+    y_r, y_c = dqn.split_targets(
+        reward=torch.tensor([1.0, 1.0]),
+        cost=torch.tensor([0.5, 0.5]),
+        penalty=2.0,
+        next_q_r=torch.tensor([[3.0, 5.0], [3.0, 5.0]]),
+        next_q_c=torch.tensor([[0.0, 2.0], [0.0, 2.0]]),
+        terminated=torch.tensor([False, True]),
+        gamma=0.9,
+        penalty_offset=0.25,
+    )
+    torch.testing.assert_close(y_r, torch.tensor([3.7, 1.0]))
+    torch.testing.assert_close(y_c, torch.tensor([0.25, 0.25]))
+
+
+def test_split_heads_combine_to_the_single_heads_target():
+    # y_R − λ·y_C must equal r − λ·(c − offset) + γ (1 − terminated) max_a' (Q_R − λ·Q_C)(s', a') for any heads.
+    gen = torch.Generator().manual_seed(0)
+    q_r, q_c = torch.randn(64, 5, generator=gen), torch.rand(64, 5, generator=gen)
+    reward, cost = torch.randn(64, generator=gen), torch.rand(64, generator=gen)
+    terminated = torch.rand(64, generator=gen) < 0.3
+    y_r, y_c = dqn.split_targets(reward, cost, 3.0, q_r, q_c, terminated, 0.95, 0.1)
+    single = dqn_targets(reward, cost, 3.0, (q_r - 3.0 * q_c).max(-1).values, terminated, 0.95, 0.1)
+    torch.testing.assert_close(y_r - 3.0 * y_c, single)
+
+
+def test_a_split_network_acts_and_is_saved_at_its_penalty(tmp_path):
+    q = dqn.QNetwork(None, (3,), 4, hidden=8, hidden_layers=1, split=True)
+    q.penalty.fill_(2.5)
+    obs = torch.randn(6, 3)
+    q_r, q_c = q.heads(obs)
+    torch.testing.assert_close(q(obs), q_r - 2.5 * q_c)
+    dqn.GreedyPolicy(q).save(tmp_path)
+    loaded = dqn.QNetwork(None, (3,), 4, hidden=8, hidden_layers=1, split=True)
+    loaded.load_state_dict(torch.load(tmp_path / "model.pt", weights_only=True))
+    assert loaded.penalty.item() == 2.5
+    torch.testing.assert_close(loaded(obs), q(obs))
+
+
+@pytest.mark.e2e
+def test_a_split_q_run_acts_at_its_final_multiplier(tmp_path):
+    import pandas as pd
+
+    from benchmark.config import resolve
+    from benchmark.runner import load_trained, run
+
+    settings = {"steps": 600, "period": 100, "learning_starts": 100, "eval_episodes": 2, "split_q": True}
+    cfg = resolve("Highway-Collision-v1", "rcpo", {**settings, "multiplier_lr": 1.0})
+    assert run(cfg, tmp_path, progress=None)["status"] == "complete"
+    final = pd.read_csv(next(tmp_path.rglob("metrics.csv")))["multiplier"].iloc[-1]
+    policy = load_trained(next(tmp_path.rglob("manifest.json")).parent)
+    assert final > 0 and policy.q.penalty.item() == pytest.approx(final)

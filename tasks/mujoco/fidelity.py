@@ -1,0 +1,234 @@
+"""EnvPool's v5 robots against gymnasium's (the reference), the check the simulator issue asks for before a switch.
+
+``python -m tasks.mujoco.fidelity [--episodes 200] [--out results/mujoco-envpool/fidelity.csv]`` (``make
+robots-fidelity``) compares, per robot, both simulators without control cost in the reward (as the torque tasks):
+
+- **the task's terms**: every option EnvPool's config shares with gymnasium's env (reward weights, health ranges,
+  reset noise, frame skip, observation layout) must be equal; a difference raises before anything runs;
+- **fixed policies**, ``--episodes`` seeded episodes each (the first episode of each copy, ``reset(seed=seed + i)``
+  on gymnasium, EnvPool's own seeding from ``seed``: the two draw different start states from the same
+  distribution, so only distributions can agree):
+    - ``zero``: the zero action (the do-nothing reference);
+    - ``random``: uniform actions in the box (one generator per simulator, same seed);
+    - ``trained``: the mean action of unconstrained PPO trained on the gymnasium task (``<Robot>-Torque-v1``,
+      held-out seed 100, ``--train-steps`` steps, stored under ``--policies``; trained there when missing).
+
+For each (robot, policy) the episode return, length and average torque (the task's cost, mean over motors of
+``|a| / a_max``) get a Student-t 95% interval per simulator and Welch's test between them. The rows go to a CSV
+(a committed artifact); ``p_holm`` is Holm's adjustment over all the rows' tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+ROBOTS = ("Hopper", "Walker2d", "HalfCheetah", "Swimmer", "Humanoid", "Ant")
+POLICIES = ("zero", "random", "trained")
+METRICS = ("return", "length", "torque")
+MAX_STEPS = 1000  # the torque tasks' time limit, and both simulators' default for the v5 robots
+
+
+def envpool_env(robot: str, num_envs: int, seed: int):
+    """EnvPool's ``<robot>-v5`` without control cost, ``num_envs`` copies on one thread."""
+    import envpool
+
+    return envpool.make_gymnasium(
+        f"{robot}-v5", num_envs=num_envs, num_threads=1, seed=seed, ctrl_cost_weight=0.0, max_episode_steps=MAX_STEPS
+    )
+
+
+def gym_env(robot: str):
+    """The gymnasium ``<robot>-v5`` without control cost (the robot inside ``tasks.mujoco.torque.TorqueEnv``)."""
+    import gymnasium
+
+    return gymnasium.make(f"{robot}-v5", ctrl_cost_weight=0.0, max_episode_steps=MAX_STEPS)
+
+
+def compare_terms(robot: str) -> list[str]:
+    """The options of EnvPool's config equal to gymnasium's env attributes; raise ValueError on a difference.
+
+    An option ``x`` is gymnasium's ``_x`` (or ``x``: ``frame_skip``); EnvPool names a range ``x_min`` / ``x_max``
+    where gymnasium keeps ``_x_range``.
+    """
+    pool, ref = envpool_env(robot, 1, 0), gym_env(robot).unwrapped
+    config = pool.spec.config._asdict()
+    pool.close()
+    compared, bad = [], []
+    for key, value in config.items():
+        if hasattr(ref, f"_{key}") or hasattr(ref, key):
+            theirs = getattr(ref, f"_{key}", None) if hasattr(ref, f"_{key}") else getattr(ref, key)
+        elif key.endswith(("_min", "_max")) and hasattr(ref, f"_{key[:-4]}_range"):
+            theirs = getattr(ref, f"_{key[:-4]}_range")[0 if key.endswith("_min") else 1]
+        else:
+            continue  # EnvPool's own settings (threads, seeds, batch) or no counterpart
+        compared.append(key)
+        if not np.allclose(np.asarray(theirs, dtype=float), np.asarray(value, dtype=float)):
+            bad.append(f"{key}: EnvPool {value!r}, gymnasium {theirs!r}")
+    if bad:
+        raise ValueError(f"{robot}-v5: EnvPool and gymnasium differ in " + "; ".join(bad))
+    return compared
+
+
+def _torque_weights(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    return 1.0 / (np.maximum(np.abs(low), np.abs(high)) * low.size)
+
+
+def gym_episodes(robot: str, act: Callable[[np.ndarray], np.ndarray], episodes: int, seed: int) -> dict:
+    """Return, length and average torque of ``episodes`` gymnasium episodes (copy i reset with ``seed + i``)."""
+    envs = [gym_env(robot) for _ in range(episodes)]
+    space = envs[0].action_space
+    low, high = space.low.astype(np.float64), space.high.astype(np.float64)
+    weights = _torque_weights(low, high)
+    obs = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(envs)])
+    out = {m: np.zeros(episodes) for m in METRICS}
+    live = np.arange(episodes)
+    while live.size:
+        actions = np.clip(act(obs[live]), low, high)
+        still = []
+        for a, i in zip(actions, live, strict=True):
+            obs[i], reward, terminated, truncated, _ = envs[i].step(a)
+            out["return"][i] += reward
+            out["torque"][i] += np.abs(a) @ weights
+            out["length"][i] += 1
+            if not (terminated or truncated):
+                still.append(i)
+        live = np.asarray(still, dtype=int)
+    for env in envs:
+        env.close()
+    out["torque"] /= out["length"]
+    return out
+
+
+def envpool_episodes(robot: str, act: Callable[[np.ndarray], np.ndarray], episodes: int, seed: int) -> dict:
+    """The same measures over the first episode of each of ``episodes`` EnvPool copies (seeded from ``seed``)."""
+    env = envpool_env(robot, episodes, seed)
+    low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
+    weights = _torque_weights(low, high)
+    obs, _ = env.reset()
+    out = {m: np.zeros(episodes) for m in METRICS}
+    live = np.ones(episodes, dtype=bool)
+    while live.any():
+        actions = np.clip(act(obs), low, high)
+        obs, reward, terminated, truncated, _ = env.step(actions)
+        out["return"][live] += reward[live]
+        out["torque"][live] += np.abs(actions[live]) @ weights
+        out["length"][live] += 1
+        live &= ~(terminated | truncated)  # a finished copy restarts; its next episodes are not counted
+    env.close()
+    out["torque"] /= out["length"]
+    return out
+
+
+def trained_policy(robot: str, steps: int, store: Path) -> Callable[[np.ndarray], np.ndarray]:
+    """The mean action of unconstrained PPO on ``<robot>-Torque-v1`` (seed 100, never reported), trained if absent."""
+    import contextlib
+    import io
+
+    from benchmark.config import resolve
+    from benchmark.runner import load_trained, run
+    from benchmark.store import inspect_run, run_dir
+
+    cfg = resolve(f"{robot}-Torque-v1", "unconstrained", {"seed": 100, "steps": steps})
+    directory = run_dir(store, cfg)
+    if inspect_run(directory, cfg.config_hash).status != "complete":
+        print(f"  training the {robot} policy: {steps:,} steps -> {directory}", flush=True)
+        with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints its models
+            run(cfg, store, progress=io.StringIO())
+    policy = load_trained(directory)
+    return lambda obs: policy.act(obs, "deterministic")
+
+
+def policy_fn(name: str, robot: str, seed: int, steps: int, store: Path) -> Callable[[], Callable]:
+    """A factory of the policy (a fresh generator for each simulator, so both see the same random stream)."""
+    if name == "trained":
+        act = trained_policy(robot, steps, store)
+        return lambda: act
+    space = gym_env(robot).action_space
+    if name == "zero":
+        return lambda: lambda obs: np.zeros((len(obs), *space.shape))
+
+    def random():
+        rng = np.random.default_rng(seed)
+        return lambda obs: rng.uniform(space.low, space.high, (len(obs), *space.shape))
+
+    return random
+
+
+def rows_for(robot: str, policy: str, data: dict[str, dict], episodes: int) -> list[dict]:
+    """One row per measure: both simulators' means with Student-t 95% intervals and Welch's p."""
+    from scipy import stats
+
+    rows = []
+    for metric in METRICS:
+        row = {"robot": robot, "policy": policy, "metric": metric, "episodes": episodes}
+        for sim in ("gymnasium", "envpool"):
+            x = data[sim][metric]
+            half = stats.t.ppf(0.975, episodes - 1) * x.std(ddof=1) / np.sqrt(episodes)
+            row |= {f"{sim}_mean": x.mean(), f"{sim}_lo": x.mean() - half, f"{sim}_hi": x.mean() + half}
+        a, b = data["gymnasium"][metric], data["envpool"][metric]
+        # Equal constant samples (the zero action's torque) agree exactly; Welch's t is undefined there.
+        same = np.ptp(a) == 0 and np.ptp(b) == 0 and a[0] == b[0]
+        row["p"] = 1.0 if same else float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+        rows.append(row)
+    return rows
+
+
+def fidelity(robots, policies, episodes: int, seed: int, steps: int, store: Path) -> list[dict]:
+    """All rows, with Holm's adjustment over every test (`benchmark.stats.holm`)."""
+    from benchmark.stats import holm
+
+    rows = []
+    for robot in robots:
+        compared = compare_terms(robot)
+        print(f"{robot}-v5: equal options {', '.join(compared)}", flush=True)
+        for policy in policies:
+            make = policy_fn(policy, robot, seed, steps, store)
+            data = {
+                "gymnasium": gym_episodes(robot, make(), episodes, seed),
+                "envpool": envpool_episodes(robot, make(), episodes, seed),
+            }
+            for row in rows_for(robot, policy, data, episodes):
+                rows.append(row)
+                print(
+                    f"  {policy:8s} {row['metric']:7s} gymnasium {row['gymnasium_mean']:9.3f} "
+                    f"[{row['gymnasium_lo']:.3f}, {row['gymnasium_hi']:.3f}]  EnvPool {row['envpool_mean']:9.3f} "
+                    f"[{row['envpool_lo']:.3f}, {row['envpool_hi']:.3f}]  p {row['p']:.3g}",
+                    flush=True,
+                )
+    for row, adjusted in zip(rows, holm([r["p"] for r in rows]), strict=True):
+        row["p_holm"] = float(adjusted)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the comparison and write the CSV."""
+    import torch
+
+    p = argparse.ArgumentParser(prog="python -m tasks.mujoco.fidelity", description=__doc__.splitlines()[0])
+    p.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=ROBOTS)
+    p.add_argument("--policies", nargs="+", default=list(POLICIES), choices=POLICIES)
+    p.add_argument("--episodes", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--train-steps", type=int, default=300_000, help="PPO steps of the trained policy")
+    p.add_argument("--policies-dir", type=Path, default=Path(".cache/fidelity-policies"))
+    p.add_argument("--out", type=Path, default=Path("results/mujoco-envpool/fidelity.csv"))
+    args = p.parse_args(argv)
+    if args.episodes < 2:
+        p.error(f"--episodes {args.episodes}: need at least 2 for an interval")
+    torch.set_num_threads(1)
+    rows = fidelity(args.robots, args.policies, args.episodes, args.seed, args.train_steps, args.policies_dir)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with args.out.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()} for r in rows)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
