@@ -22,7 +22,7 @@ WORKERS ?= 2
 RCPO := $(PY) -m benchmark
 CI_RUNS := .cache/compare-ci
 
-.PHONY: help setup demo test test-fast lint format clean compare-ci reference reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco bench highway-fidelity
+.PHONY: help setup demo test test-fast lint format clean compare-ci reference reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco bench highway-fidelity robots-fidelity reproduce-highway report-highway
 
 help:
 	@echo "make demo   - set up, then RCPO vs fixed penalties vs the exact optimum on the Mars rover -> results/demo/"
@@ -30,7 +30,9 @@ help:
 	@echo "make lint   - ruff check and format check;  make format - apply ruff format"
 	@echo "make reproduce-gridworld - the paper's grid-world experiment (resumable) -> results/gridworld/"
 	@echo "make reproduce-mujoco [SUITE=lite|full] - the paper's robotics experiment (resumable) -> results/mujoco/"
+	@echo "make reproduce-highway - RCPO on DQN on both driving tasks (resumable) -> results/highway/"
 	@echo "make highway-fidelity - scripted drivers on highway-env and EnvPool side by side -> results/highway/"
+	@echo "make robots-fidelity  - the six v5 robots on gymnasium and EnvPool, fixed policies -> results/mujoco-envpool/"
 	@echo "make compare-ci - a small grid-world sweep compared with results/reference/ (part of make test)"
 	@echo "make reference  - regenerate results/reference/ (when a change is meant to alter results)"
 	@echo "make bench      - RCPO training vs env-only throughput per task; highway tasks vs highway-fast-v0"
@@ -94,9 +96,24 @@ reproduce-mujoco: $(STAMP)
 	$(RCPO) report $(MUJOCO_OUT)/runs --suite $(MUJOCO_SUITE) --out $(MUJOCO_OUT) \
 		--title "MuJoCo torque-constraint reproduction (RCPO, Section 5.2), suite $(SUITE)"
 
+# Resumable across sessions and machines: the finished run folders are committed under results/highway/runs (no
+# weights), so a fresh clone continues the sweep; the report (tables, figures, REPORT.md) goes to results/highway/.
+reproduce-highway: $(STAMP)
+	$(RCPO) sweep benchmark/suites/highway.toml --workers $(WORKERS) --out results/highway/runs
+	$(RCPO) report results/highway/runs --suite benchmark/suites/highway.toml --out results/highway \
+		--title "Highway reproduction (RCPO on DQN, EnvPool's highway-fast)"
+
+report-highway: $(STAMP)
+	$(RCPO) report results/highway
+
 # The scripted drivers on highway-env (v0) and EnvPool (v1), 500 seeded episodes each (about 40 min on one core).
 highway-fidelity: $(STAMP)
 	$(PY) -m tasks.highway.bench fidelity --episodes 500 --out results/highway/fidelity.csv
+
+# Zero, random and trained (PPO, 300k steps, seed 100; trained first when missing) policies, 200 episodes each, on
+# gymnasium's and EnvPool's v5 robots (about 30 min on one core, most of it training the six policies).
+robots-fidelity: $(STAMP)
+	$(PY) -m tasks.mujoco.fidelity --episodes 200 --out results/mujoco-envpool/fidelity.csv
 
 # Rebuild the committed report from its tables (no runs needed).
 report-mujoco: $(STAMP)

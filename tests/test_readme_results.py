@@ -170,3 +170,41 @@ def test_pid_tuning_numbers_come_from_the_committed_tuning_runs():
         by_seed = [runs[float(kp)][seed] for seed in (100, 101, 102)]
         assert [float(found[i]) for i in (1, 2, 3)] == [round(s["eval_constraint"], 3) for s in by_seed]
         assert [int(found[i].replace(",", "")) for i in (4, 5, 6)] == [round(s["eval_return"]) for s in by_seed]
+
+
+def test_robot_fidelity_table_matches_the_committed_csv():
+    """The README's EnvPool-against-gymnasium returns are the rows of results/mujoco-envpool/fidelity.csv."""
+    f = pd.read_csv(RESULTS / "mujoco-envpool" / "fidelity.csv").set_index(["robot", "policy", "metric"])
+    table = readme_table("| robot | policy | return, gymnasium")
+    assert len(table) == 18 and (f["episodes"] >= 100).all()
+
+    def close(cell: str, value: float) -> bool:  # as printed: 4 significant digits, or an integer with commas
+        t = cell.replace("−", "-").replace(",", "")
+        decimals = len(t.split(".")[1]) if "." in t else 0
+        return abs(float(t) - value) <= 0.5 * 10**-decimals * (1 + 1e-9) + 1e-12
+
+    for robot, policy, gym, pool, p in table:
+        row = f.loc[(robot, policy, "return")]
+        for cell, side in ((gym, "gymnasium"), (pool, "envpool")):
+            mean, lo, hi = re.match(r"^(\S+) \[(\S+), (\S+)\]$", cell).groups()
+            assert close(mean, row[f"{side}_mean"]) and close(lo, row[f"{side}_lo"]) and close(hi, row[f"{side}_hi"])
+        assert float(p) == pytest.approx(row["p"], rel=0.05)
+    assert f["p_holm"].min() == pytest.approx(0.15, abs=0.005), "the README: no difference survives Holm"
+    assert (f["p"] < 0.05).sum() == 4, "the README lists four unadjusted p-values below 0.05"
+
+
+def test_highway_tuning_numbers_come_from_the_committed_tuning_runs():
+    """Every (crash rate, return) the README quotes for the highway tuning is a run folder in results/highway-tune."""
+    import json
+
+    runs = [json.loads(p.read_text()) for p in (RESULTS / "highway-tune" / "runs").rglob("manifest.json")]
+    finals = [(m["seed"], m["summary"]["eval_constraint"], m["summary"]["eval_return"]) for m in runs]
+    start = README.index("**Tuning, on Highway-Collision-v1 only")
+    paragraph = README[start : README.index("So no setting is yet feasible", start)]
+    pairs = [(c, r) for c, r in re.findall(r"(0\.\d+) and (\d+\.\d+)", paragraph) if float(r) > 1]
+    assert len(pairs) >= 6
+    for crash, ret in pairs:
+        assert any(shows(crash, c) and shows(ret, r) for _, c, r in finals), (crash, ret)
+    later = re.search(r"but (0\.\d+) and (0\.\d+) on seeds 101 and\s+102", paragraph).groups()
+    for seed, crash in zip((101, 102), later, strict=True):
+        assert any(s == seed and shows(crash, c) for s, c, _ in finals), (seed, crash)

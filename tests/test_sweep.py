@@ -1,5 +1,6 @@
 """Sweeps: suite validation, resume after SIGKILL, failure isolation, serial = parallel, the Ray executor."""
 
+import itertools
 import json
 import os
 import signal
@@ -295,3 +296,31 @@ def test_an_algorithm_may_have_several_tables(tmp_path):
     path.write_text('name = "bad"\ntasks = ["Hopper-Torque-v1"]\n[[algorithms.fixed]]\npenalty = -1.0\n')
     with pytest.raises(ConfigError, match=r"algorithms\.fixed\[0\].*penalty=-1.0"):
         load_suite(path)
+
+
+def test_highway_tuning_runs_are_held_out():
+    """Highway tuning on one task with seeds never reported; no reported or committed run shares a config hash."""
+    tune = load_suite(SUITES[0].parent / "highway-tune.toml")
+    assert {c.task for c in tune.runs} == {"Highway-Collision-v1"} and min(c.seed for c in tune.runs) >= 100
+    tuned = {c.config_hash for c in tune.runs}
+    committed = ROOT / "results" / "highway-tune" / "runs"
+    tuned |= {p.parent.name.split("-s")[0] for p in committed.rglob("manifest.json")}
+    reported = load_suite(SUITES[0].parent / "highway.toml").runs
+    assert not tuned & {c.config_hash for c in reported} and max(c.seed for c in reported) < 100
+    runs = ROOT / "results" / "highway" / "runs"
+    assert not tuned & {p.parent.name.split("-s")[0] for p in runs.rglob("manifest.json")}
+
+
+def test_the_highway_suite_is_the_issue_protocol():
+    """Both tasks × (RCPO, unconstrained, a log grid of >= 4 fixed penalties) × >= 5 seeds, one setting for both."""
+    suite = load_suite(SUITES[0].parent / "highway.toml")
+    assert {c.task for c in suite.runs} == {"Highway-Collision-v1", "Highway-Speed-v1"}
+    assert len({c.seed for c in suite.runs}) >= 5
+    fixed = sorted({c.penalty for c in suite.runs if c.algo == "fixed"})
+    assert len(fixed) >= 4 and len({round(b / a, 6) for a, b in itertools.pairwise(fixed)}) <= 2  # log-spaced
+    assert {c.algo for c in suite.runs} == {"rcpo", "fixed", "unconstrained"}
+    settings = {(c.steps, c.multiplier_lr, c.limit_margin, tuple(sorted(c.learner_params.items()))) for c in suite.runs}
+    assert len(settings) == 1, "the same DQN and RCPO settings on both tasks"
+    # Each task's penalty is its constraint's Lagrangian (a mean constraint's is r − λ·(c − α)).
+    shapes = {(c.task, c.penalty_shape) for c in suite.runs}
+    assert shapes == {("Highway-Collision-v1", "classic"), ("Highway-Speed-v1", "lagrangian")}
