@@ -200,8 +200,8 @@ def test_highway_tuning_numbers_come_from_the_committed_tuning_runs():
     runs = [json.loads(p.read_text()) for p in (RESULTS / "highway-tune" / "runs").rglob("manifest.json")]
     finals = [(m["seed"], m["summary"]["eval_constraint"], m["summary"]["eval_return"]) for m in runs]
     start = README.index("**Tuning, on Highway-Collision-v1 only")
-    paragraph = README[start : README.index("So no setting is yet feasible", start)]
-    pairs = [(c, r) for c, r in re.findall(r"(0\.\d+) and (\d+\.\d+)", paragraph) if float(r) > 1]
+    paragraph = README[start : README.index("The chosen settings are", start)]
+    pairs = [(c, r) for c, r in re.findall(r"(0\.\d+) and\s+(\d+\.\d+)", paragraph) if float(r) > 1]
     assert len(pairs) >= 6
     for crash, ret in pairs:
         assert any(shows(crash, c) and shows(ret, r) for _, c, r in finals), (crash, ret)
