@@ -52,14 +52,14 @@ def rows_at(summary: pd.DataFrame, task: str, limit: float) -> dict:
 
 
 def test_mujoco_table_matches_the_lite_summary():
-    s = pd.read_csv(RESULTS / "mujoco" / "summary.csv")
+    s = pd.read_csv(RESULTS / "mujoco-v0-lite" / "summary.csv")
     table = readme_table("| robot | α | RCPO torque [95% CI]")
     assert len(table) == s["task"].nunique()
     for robot, alpha, torque, ret, best_fixed, mean_action in table:
         task = f"{robot}-Torque-v0"
         limit = float(alpha)
         rows = rows_at(s, task, limit)
-        assert rows, f"{task} at α = {alpha} is not in results/mujoco"
+        assert rows, f"{task} at α = {alpha} is not in results/mujoco-v0-lite"
         rcpo = rows["rcpo"]
         assert shows_interval(torque, rcpo.constraint, rcpo.mark), (task, torque)
         assert shows(ret, rcpo.ret.estimate), (task, ret)

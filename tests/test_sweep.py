@@ -278,7 +278,7 @@ def test_tuning_runs_are_held_out():
         reported = load_suite(SUITES[0].parent / f"{name}.toml").runs
         assert not tuned & {c.config_hash for c in reported}
         assert max(c.seed for c in reported) < 100
-    committed = ROOT / "results" / "mujoco" / "summary.csv"
+    committed = ROOT / "results" / "mujoco-v0-lite" / "summary.csv"
     if committed.exists():
         hashes = set(pd.read_csv(committed)["config_hash"].astype(str))
         assert not tuned & hashes, "a committed MuJoCo result shares a config hash with a tuning run"
