@@ -303,12 +303,15 @@ def test_highway_tuning_runs_are_held_out():
     tune = load_suite(SUITES[0].parent / "highway-tune.toml")
     assert {c.task for c in tune.runs} == {"Highway-Collision-v1"} and min(c.seed for c in tune.runs) >= 100
     tuned = {c.config_hash for c in tune.runs}
-    committed = ROOT / "results" / "highway-tune" / "runs"
-    tuned |= {p.parent.name.split("-s")[0] for p in committed.rglob("manifest.json")}
+    from benchmark.store import scan
+
+    def hashes(folder):
+        return {s.manifest["config_hash"] for s in scan(ROOT / "results" / folder / "runs")}
+
+    tuned |= hashes("highway-tune")
     reported = load_suite(SUITES[0].parent / "highway.toml").runs
     assert not tuned & {c.config_hash for c in reported} and max(c.seed for c in reported) < 100
-    runs = ROOT / "results" / "highway" / "runs"
-    assert not tuned & {p.parent.name.split("-s")[0] for p in runs.rglob("manifest.json")}
+    assert not tuned & hashes("highway")
 
 
 def test_the_highway_suite_is_the_issue_protocol():

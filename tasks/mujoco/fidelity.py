@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tasks.mujoco.torque import torque_weights
+
 ROBOTS = ("Hopper", "Walker2d", "HalfCheetah", "Swimmer", "Humanoid", "Ant")
 POLICIES = ("zero", "random", "trained")
 METRICS = ("return", "length", "torque")
@@ -55,8 +57,8 @@ def compare_terms(robot: str) -> list[str]:
     An option ``x`` is gymnasium's ``_x`` (or ``x``: ``frame_skip``); EnvPool names a range ``x_min`` / ``x_max``
     where gymnasium keeps ``_x_range``.
     """
-    pool, ref = envpool_env(robot, 1, 0), gym_env(robot).unwrapped
-    config = pool.spec.config._asdict()
+    pool, env = envpool_env(robot, 1, 0), gym_env(robot)
+    config, ref = pool.spec.config._asdict(), env.unwrapped
     pool.close()
     compared, bad = [], []
     for key, value in config.items():
@@ -69,13 +71,10 @@ def compare_terms(robot: str) -> list[str]:
         compared.append(key)
         if not np.allclose(np.asarray(theirs, dtype=float), np.asarray(value, dtype=float)):
             bad.append(f"{key}: EnvPool {value!r}, gymnasium {theirs!r}")
+    env.close()
     if bad:
         raise ValueError(f"{robot}-v5: EnvPool and gymnasium differ in " + "; ".join(bad))
     return compared
-
-
-def _torque_weights(low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    return 1.0 / (np.maximum(np.abs(low), np.abs(high)) * low.size)
 
 
 def gym_episodes(robot: str, act: Callable[[np.ndarray], np.ndarray], episodes: int, seed: int) -> dict:
@@ -83,7 +82,7 @@ def gym_episodes(robot: str, act: Callable[[np.ndarray], np.ndarray], episodes: 
     envs = [gym_env(robot) for _ in range(episodes)]
     space = envs[0].action_space
     low, high = space.low.astype(np.float64), space.high.astype(np.float64)
-    weights = _torque_weights(low, high)
+    weights = torque_weights(low, high)
     obs = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(envs)])
     out = {m: np.zeros(episodes) for m in METRICS}
     live = np.arange(episodes)
@@ -108,7 +107,7 @@ def envpool_episodes(robot: str, act: Callable[[np.ndarray], np.ndarray], episod
     """The same measures over the first episode of each of ``episodes`` EnvPool copies (seeded from ``seed``)."""
     env = envpool_env(robot, episodes, seed)
     low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
-    weights = _torque_weights(low, high)
+    weights = torque_weights(low, high)
     obs, _ = env.reset()
     out = {m: np.zeros(episodes) for m in METRICS}
     live = np.ones(episodes, dtype=bool)
@@ -126,20 +125,18 @@ def envpool_episodes(robot: str, act: Callable[[np.ndarray], np.ndarray], episod
 
 def trained_policy(robot: str, steps: int, store: Path) -> Callable[[np.ndarray], np.ndarray]:
     """The mean action of unconstrained PPO on ``<robot>-Torque-v1`` (seed 100, never reported), trained if absent."""
-    import contextlib
-    import io
+    import dataclasses
 
     from benchmark.config import resolve
-    from benchmark.runner import load_trained, run
-    from benchmark.store import inspect_run, run_dir
+    from benchmark.runner import load_trained
+    from benchmark.sweep import execute
 
     cfg = resolve(f"{robot}-Torque-v1", "unconstrained", {"seed": 100, "steps": steps})
-    directory = run_dir(store, cfg)
-    if inspect_run(directory, cfg.config_hash).status != "complete":
-        print(f"  training the {robot} policy: {steps:,} steps -> {directory}", flush=True)
-        with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints its models
-            run(cfg, store, progress=io.StringIO())
-    policy = load_trained(directory)
+    print(f"  the {robot} policy ({steps:,} steps, trained unless its run folder is complete)", flush=True)
+    outcome = execute(dataclasses.asdict(cfg), str(store), wait=True)
+    if outcome["status"] == "failed":
+        raise RuntimeError(f"training the {robot} policy failed: {outcome['error']}")
+    policy = load_trained(outcome["dir"])
     return lambda obs: policy.act(obs, "deterministic")
 
 
@@ -148,7 +145,9 @@ def policy_fn(name: str, robot: str, seed: int, steps: int, store: Path) -> Call
     if name == "trained":
         act = trained_policy(robot, steps, store)
         return lambda: act
-    space = gym_env(robot).action_space
+    env = gym_env(robot)
+    space = env.action_space
+    env.close()
     if name == "zero":
         return lambda: lambda obs: np.zeros((len(obs), *space.shape))
 
@@ -161,19 +160,18 @@ def policy_fn(name: str, robot: str, seed: int, steps: int, store: Path) -> Call
 
 def rows_for(robot: str, policy: str, data: dict[str, dict], episodes: int) -> list[dict]:
     """One row per measure: both simulators' means with Student-t 95% intervals and Welch's p."""
-    from scipy import stats
+    from benchmark.stats import mean_ci, welch
 
     rows = []
     for metric in METRICS:
         row = {"robot": robot, "policy": policy, "metric": metric, "episodes": episodes}
         for sim in ("gymnasium", "envpool"):
-            x = data[sim][metric]
-            half = stats.t.ppf(0.975, episodes - 1) * x.std(ddof=1) / np.sqrt(episodes)
-            row |= {f"{sim}_mean": x.mean(), f"{sim}_lo": x.mean() - half, f"{sim}_hi": x.mean() + half}
+            ci = mean_ci(data[sim][metric])
+            row |= {f"{sim}_mean": ci.estimate, f"{sim}_lo": ci.low, f"{sim}_hi": ci.high}
         a, b = data["gymnasium"][metric], data["envpool"][metric]
         # Equal constant samples (the zero action's torque) agree exactly; Welch's t is undefined there.
         same = np.ptp(a) == 0 and np.ptp(b) == 0 and a[0] == b[0]
-        row["p"] = 1.0 if same else float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+        row["p"] = 1.0 if same else float(welch(a, b).p_value)
         rows.append(row)
     return rows
 

@@ -37,6 +37,11 @@ import gymnasium
 import numpy as np
 
 
+def torque_weights(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """``w`` with ``c(a) = |a| · w``: ``w_i = 1 / (m · a_max,i)``, the cost as one dot product per step."""
+    return 1.0 / (np.maximum(np.abs(low), np.abs(high)) * low.size)
+
+
 class TorqueEnv(gymnasium.Env):
     """A v5 MuJoCo robot without control cost in the reward, reporting the normalised torque in ``info["cost"]``.
 
@@ -67,8 +72,7 @@ class TorqueEnv(gymnasium.Env):
         self.render_mode = self.robot.render_mode
         self._low = self.action_space.low.astype(np.float64)
         self._high = self.action_space.high.astype(np.float64)
-        # c(a) = |a| · w with w_i = 1 / (m · a_max,i): one dot product per step (numpy's mean costs ~10 µs here).
-        self._weights = 1.0 / (np.maximum(np.abs(self._low), np.abs(self._high)) * self._low.size)
+        self._weights = torque_weights(self._low, self._high)  # numpy's mean would cost ~10 µs a step here
 
     def reset(self, *, seed=None, options=None):
         """Reset the robot (seeding its generator when ``seed`` is given)."""
