@@ -31,6 +31,7 @@ help:
 	@echo "make reproduce-gridworld - the paper's grid-world experiment (resumable) -> results/gridworld/"
 	@echo "make reproduce-mujoco [SUITE=lite|full] - the paper's robotics experiment (resumable) -> results/mujoco/"
 	@echo "make reproduce-highway - RCPO on DQN on both driving tasks (resumable) -> results/highway/"
+	@echo "make report-highway - rebuild results/highway/ from its committed runs (no training)"
 	@echo "make highway-fidelity - scripted drivers on highway-env and EnvPool side by side -> results/highway/"
 	@echo "make robots-fidelity  - the six v5 robots on gymnasium and EnvPool, fixed policies -> results/mujoco-envpool/"
 	@echo "make compare-ci - a small grid-world sweep compared with results/reference/ (part of make test)"

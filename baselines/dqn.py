@@ -29,8 +29,9 @@ value is their combination at the current λ (the same Bellman target, decompose
 ``Q_R − λ·Q_C`` then satisfies ``y = r − λ·(c − offset) + γ (1 − terminated) max_a' (Q_R − λ·Q_C)(s', a')``, the
 single head's target, so at a fixed λ both learn the same fixed point. What differs is what a change of λ does:
 one head has to re-learn its values by regression after every step of λ, two heads are re-priced at once. (On
-Highway-Collision a single head did not follow a rising λ: at λ = 54 its greedy policy crashed as often as the
-unconstrained one, while the same network trained at a frozen λ = 30 had learnt to brake; `tasks/hyperparams.toml`.)
+Highway-Collision a single head did not follow a rising λ: at λ = 22 its greedy policy still crashed in 38.5% of
+episodes, unconstrained DQN in 83%, while the same network with λ frozen at 30 crashed in 13.5%; the runs are in
+`results/highway-tune/runs`, their numbers in `tasks/hyperparams.toml`.)
 The final greedy policy acts at the final λ, saved with the network.
 
 With a frozen multiplier (``fixed``, ``unconstrained``) this is exactly the same loop.
