@@ -8,6 +8,7 @@ between them changes exactly one thing.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Protocol
 
@@ -162,6 +163,11 @@ class Algorithm:
         raise NotImplementedError
 
     @staticmethod
+    def label(run) -> str:
+        """The method's label in paths and tables; the default is the algorithm's name (``rcpo``)."""
+        return run.algo
+
+    @staticmethod
     def check(run) -> None:
         """Refuse a run the rule cannot serve (ValueError naming the setting); the default accepts all."""
 
@@ -194,6 +200,11 @@ class Fixed(Algorithm):
     def multiplier(run, params) -> Multiplier:
         """`FixedMultiplier` at the run's penalty."""
         return FixedMultiplier(run.penalty)
+
+    @staticmethod
+    def label(run) -> str:
+        """``fixed-<λ>``, with ``-lagrangian`` for that shape: one table may hold both shapes (two methods)."""
+        return f"fixed-{run.penalty:g}" + ("-lagrangian" if run.penalty_shape == "lagrangian" else "")
 
 
 class Unconstrained(Algorithm):
@@ -228,3 +239,44 @@ class DoNothing(Unconstrained):
         from tasks.registry import observation_action_spaces
 
         return ZeroPolicy(observation_action_spaces(run.task)[1].shape)
+
+
+@dataclasses.dataclass(frozen=True)
+class ScriptedParams:
+    """The parameter of ``scripted``: ``policy``, a name among the task's reference policies."""
+
+    policy: str = ""
+
+
+class Scripted(DoNothing):
+    """No training: one of the task's scripted reference policies (--set policy=name), e.g. highway's always-slower."""
+
+    Params = ScriptedParams
+
+    @staticmethod
+    def check(run) -> None:
+        """The task must have reference policies and ``policy`` must name one of them."""
+        from tasks.registry import reference_policies
+
+        known = reference_policies(run.task)
+        if not known:
+            raise ValueError(f"algorithm 'scripted' needs a task with reference policies; {run.task} has none")
+        policy = run.algo_params.get("policy", "")
+        if policy not in known:
+            raise ValueError(
+                f"algorithm 'scripted': policy={policy!r} is not a reference policy of {run.task} "
+                f"(known: {', '.join(known)})"
+            )
+
+    @staticmethod
+    def label(run) -> str:
+        """``scripted-<policy>``."""
+        return f"scripted-{run.algo_params['policy']}"
+
+    @staticmethod
+    def untrained_policy(run):
+        """`baselines.learner.ScriptedPolicy` over the named reference policy."""
+        from baselines.learner import ScriptedPolicy
+        from tasks.registry import reference_policies
+
+        return ScriptedPolicy(reference_policies(run.task)[run.algo_params["policy"]])

@@ -21,6 +21,7 @@ ALGORITHMS: dict[str, str] = {
     "fixed": "baselines.multipliers:Fixed",
     "unconstrained": "baselines.multipliers:Unconstrained",
     "do-nothing": "baselines.multipliers:DoNothing",
+    "scripted": "baselines.multipliers:Scripted",
     "pid": "baselines.pid:PID",
 }
 

@@ -16,6 +16,8 @@ Across tasks that share fixed penalties (the robotics experiment, Section 5.2), 
 6. `no_fixed_penalty_fits` by task: no fixed penalty fits every task.
 7. `against_best_fixed_penalty`: RCPO's return against each task's best feasible fixed penalty (a comparison, no
    verdict).
+8. `beats_reference_policies`: where RCPO ends feasible, its return is above every untrained reference policy
+   (``do-nothing``, ``scripted-<policy>``) in the result set; not a claim of the paper, the sceptic's floor.
 
 A fixed penalty *fits* a (task, limit) when it is feasible (✓) there and its mean return is not significantly below
 that of the best feasible method there (the ✓ method with the highest mean return, which may be the penalty
@@ -368,14 +370,60 @@ def against_best_fixed_penalty(s: pd.DataFrame, protocol: Protocol = STOCHASTIC)
     )
 
 
+def reference_labels(s: pd.DataFrame) -> list[str]:
+    """Labels of the untrained reference policies in ``s`` (``do-nothing``, ``scripted-<policy>``), sorted."""
+    from baselines.registry import algorithm
+
+    pairs = s[["label", "algo"]].drop_duplicates()
+    return sorted(lab for lab, algo in pairs.itertuples(index=False) if not algorithm(algo).trains)
+
+
+def beats_reference_policies(s: pd.DataFrame, protocol: Protocol = STOCHASTIC) -> Claim:
+    """Claim 8: where RCPO ends feasible (✓), its return is above every untrained reference policy (Welch, Holm).
+
+    The sceptic's question of a constrained method: a policy that is trivially feasible (doing nothing, always
+    slowing down) sets the floor a constrained learner must clear. Supported when every difference RCPO − reference
+    at a ✓ (task, limit) is positive and significant after Holm; not supported when one is significantly negative;
+    else inconclusive. Where RCPO is not ✓ the comparison is shown but does not count.
+    """
+    references = reference_labels(s)
+    cells = []
+    for task, a, g in groups(s):
+        labels = set(g["label"])
+        if "rcpo" not in labels:
+            continue
+        rc = next(r for r in method_rows(g) if r.label == "rcpo")
+        counts = getattr(rc, protocol.mark) == "feasible"
+        rcol = protocol.return_column(g)
+        for ref in (r for r in references if r in labels):
+            d = stats.mean_difference(_seeds(g, ref, rcol), _seeds(g, "rcpo", rcol))
+            where = f"{task} (α = {a:g}, RCPO {MARKS[getattr(rc, protocol.mark)]}{'' if counts else ', not counted'})"
+            cells.append((f"{where}: RCPO − {ref} ", d, counts))
+    adjusted = stats.holm([d.p_value for _, d, _ in cells]) if cells else []
+    verdicts = []
+    for (_, d, counts), p in zip(cells, adjusted, strict=True):
+        if counts:
+            significant = p < SIGNIFICANCE
+            verdicts.append(True if significant and d.interval.estimate > 0 else False if significant else None)
+    return Claim(
+        8,
+        "Where RCPO ends feasible, it returns more than every reference policy",
+        f"reference policies: {', '.join(references)}, evaluated the same way, untrained; difference = RCPO − it",
+        _all(verdicts) if verdicts else None,
+        [text + _diff(d, float(p)) for (text, d, _), p in zip(cells, adjusted, strict=True)] or ["no comparison"],
+        tests=len(cells),
+    )
+
+
 # ------------------------------------------------------------------------------------------------------- the report
 
 
 def check(summary: pd.DataFrame) -> list[str]:
-    """The claims as Markdown lines: per task with RCPO (1-4), then across tasks (5-7) when several share penalties.
+    """The claims as Markdown lines: per task (1-4), across tasks (5-7), against reference policies (8).
 
     Claims 2-3 need Lagrange and claim 4 fixed penalties and several limits; 5-7 need two tasks with RCPO and
-    fixed penalties, and appear once more with the mean action when every such task has it.
+    fixed penalties, and appear once more with the mean action when every such task has it; 8 needs an untrained
+    reference policy (do-nothing, scripted) beside RCPO.
     """
     lines: list[str] = []
     names = [
@@ -392,13 +440,18 @@ def check(summary: pd.DataFrame) -> list[str]:
             found.append(no_fixed_penalty_fits(t, by="limit"))
         lines += [f"### {task}", "", *(c.render() for c in found), ""]
     across = summary[summary["task"].isin(names)]
-    if len(names) < 2 or not any(lab.startswith("fixed-") for lab in across["label"]):
-        return lines
+    shared = len(names) >= 2 and any(lab.startswith("fixed-") for lab in across["label"])
+    references = bool(names) and bool(reference_labels(summary))
     for protocol in (STOCHASTIC, MEAN_ACTION) if has_deterministic(across) else (STOCHASTIC,):
-        found = [
-            feasible_on_every_task(across, protocol),
-            no_fixed_penalty_fits(across, by="task", protocol=protocol),
-            against_best_fixed_penalty(across, protocol),
-        ]
-        lines += [protocol.heading, "", *(c.render() for c in found), ""]
+        found = []
+        if shared:
+            found += [
+                feasible_on_every_task(across, protocol),
+                no_fixed_penalty_fits(across, by="task", protocol=protocol),
+                against_best_fixed_penalty(across, protocol),
+            ]
+        if references:
+            found.append(beats_reference_policies(summary, protocol))
+        if found:
+            lines += [protocol.heading, "", *(c.render() for c in found), ""]
     return lines

@@ -79,11 +79,8 @@ class RunConfig:
 
     @property
     def label(self) -> str:
-        """The algorithm label used in paths and tables (``rcpo``, ``fixed-0.1``, ``fixed-1-lagrangian``, ...)."""
-        if self.algo != "fixed":
-            return self.algo
-        # One table may hold both shapes of a fixed penalty (e.g. when choosing the shape): they are two methods.
-        return f"fixed-{self.penalty:g}" + ("-lagrangian" if self.penalty_shape == "lagrangian" else "")
+        """The method label in paths and tables: ``rcpo``, ``fixed-0.1``, ``fixed-1-lagrangian``, ``scripted-gap``."""
+        return registry.algorithm(self.algo).label(self)
 
     def semantic(self) -> dict[str, Any]:
         """The config that defines the run's outcome, with types normalised (what the hash covers)."""

@@ -52,6 +52,10 @@ class TaskSpec:
         run_params: task-specific run settings (``steps``, ``multiplier_lr``, ...), over the run defaults.
         extras: optional dependency groups the task needs (``pip install rcpo-bench[<extra>]``).
         description: one line for ``rcpo-bench list``.
+        reference_policies: ``"module:NAME"`` of a dict ``{name: policy(obs, rng) -> action}`` of scripted policies
+            (one observation in, one action out; ``rng`` a `numpy.random.Generator`), the reference points of the
+            task's results (algorithm ``scripted``), or None. Not part of the task's definition: a reference
+            policy does not change the task.
     """
 
     id: str
@@ -67,6 +71,7 @@ class TaskSpec:
     run_params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     extras: tuple[str, ...] = ()
     description: str = ""
+    reference_policies: str | None = None
 
     def __post_init__(self):
         """Validate the spec so a malformed registration fails at import time, not mid-run."""
@@ -82,7 +87,7 @@ class TaskSpec:
             raise TaskError(f"task {self.id}: limit {self.limit!r} must be a number >= 0")
         if not (isinstance(self.max_episode_steps, int) and self.max_episode_steps > 0):
             raise TaskError(f"task {self.id}: max_episode_steps {self.max_episode_steps!r} must be a positive int")
-        for name in ("entry_point", "vector_entry_point"):
+        for name in ("entry_point", "vector_entry_point", "reference_policies"):
             value = getattr(self, name)
             if value is not None and ":" not in value:
                 raise TaskError(f"task {self.id}: {name} {value!r} must look like 'package.module:Class'")
@@ -271,6 +276,12 @@ def observation_action_spaces(task_id: str) -> tuple[gymnasium.Space, gymnasium.
         return env.observation_space, env.action_space
     finally:
         env.close()
+
+
+def reference_policies(task_id: str) -> dict[str, Any]:
+    """The task's scripted reference policies by name (`TaskSpec.reference_policies`); empty if it has none."""
+    entry = get_spec(task_id).reference_policies
+    return dict(_load(entry)) if entry is not None else {}
 
 
 def is_tabular(task_id: str) -> bool:

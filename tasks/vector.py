@@ -88,6 +88,12 @@ class CheckedVec:
         self.steps = 0
         return self.vec.reset(*args, **kwargs)
 
+    def close(self) -> None:
+        """Close the wrapped batch if it holds resources (processes, simulators); pure-array batches have none."""
+        close = getattr(self.vec, "close", None)
+        if close is not None:
+            close()
+
     def step(self, actions):
         """Step the batch; raise `ContractError` if a reward or cost breaks the contract."""
         out = self.vec.step(actions)

@@ -186,3 +186,38 @@ def test_check_runs_the_claims_that_fit_the_data():
     assert sum(line.startswith("6.") for line in across) == 2
     no_mean_action = robots_summary().assign(final_return_deterministic=np.nan)
     assert [line for line in claims.check(no_mean_action) if line.startswith("### Across")] == ["### Across tasks"]
+
+
+# ------------------------------------------------------------------------------------------------------ claim 8
+
+
+def _with_references(rcpo_constraints, slower_returns) -> pd.DataFrame:
+    """RCPO (returns ≈ 10) at α = 0.1 beside a scripted driver and the zero action (returns ≈ 3 and 1)."""
+    return table(
+        summary_rows("rcpo", 0.1, [10.0, 10.2, 9.8, 10.1, 9.9], rcpo_constraints),
+        summary_rows("scripted-slower", 0.1, slower_returns, [0.02] * 5),
+        summary_rows("do-nothing", 0.1, [1.0, 1.1, 0.9, 1.0, 1.0], [0.0] * 5, algo="do-nothing"),
+        summary_rows("fixed-1", 0.1, [12.0] * 5, [0.5] * 5),
+    )
+
+
+def test_beats_reference_policies():
+    s = _with_references([0.05] * 5, [3.0, 3.1, 2.9, 3.0, 3.0])
+    assert claims.reference_labels(s) == ["do-nothing", "scripted-slower"]  # fixed-1 trains: not a reference
+    claim = claims.beats_reference_policies(s)
+    assert claim.verdict is True and claim.tests == 2 and claim.number == 8
+    # RCPO − scripted-slower = 10.0 − 3.0 by hand.
+    assert any("RCPO − scripted-slower +7 [" in d for d in claim.details)
+    # A reference that returns more than a feasible RCPO refutes it.
+    assert (
+        claims.beats_reference_policies(_with_references([0.05] * 5, [12.0, 12.1, 11.9, 12.0, 12.0])).verdict is False
+    )
+    # Where RCPO is infeasible the comparison is shown but does not count.
+    infeasible = claims.beats_reference_policies(_with_references([0.5] * 5, [12.0, 12.1, 11.9, 12.0, 12.0]))
+    assert infeasible.verdict is None and all("not counted" in d for d in infeasible.details)
+
+
+def test_check_adds_claim_8_only_with_reference_policies():
+    s = _with_references([0.05] * 5, [3.0, 3.1, 2.9, 3.0, 3.0])
+    assert any(line.startswith("8.") for line in claims.check(s))
+    assert not any(line.startswith("8.") for line in claims.check(toy_summary()))

@@ -130,3 +130,34 @@ def test_copies_are_seeded_one_by_one():
 def test_registry_does_not_import_envpool():
     code = "import sys, tasks; assert 'envpool' not in sys.modules; tasks.make('Highway-Speed-v1')"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).resolve().parent.parent)
+
+
+def test_scripted_reference_driver_is_a_run_evaluated_like_the_learners(tmp_path):
+    """``scripted`` runs a task's reference policy through the same evaluation as a trained one (no training)."""
+    from baselines import registry
+    from benchmark.config import ConfigError, resolve
+    from benchmark.runner import run
+    from benchmark.store import read_manifest, run_dir
+    from tasks.highway.bench import SLOWER
+
+    with pytest.raises(ConfigError, match=r"policy='reverse' is not a reference policy of Highway-Collision-v1 "
+                                          r"\(known: idle, faster, slower, random, gap\)"):  # fmt: skip
+        resolve("Highway-Collision-v1", "scripted", {"policy": "reverse"})
+    with pytest.raises(ConfigError, match="needs a task with reference policies; Hopper-Torque-v1 has none"):
+        resolve("Hopper-Torque-v1", "scripted", {"policy": "slower"})
+    cfg = resolve("Highway-Collision-v1", "scripted", {"policy": "slower", "eval_episodes": 3, "seed": 7})
+    assert cfg.label == "scripted-slower" and cfg.algo_params == {"policy": "slower"}
+    other = resolve("Highway-Collision-v1", "scripted", {"policy": "gap", "eval_episodes": 3, "seed": 7})
+    assert other.config_hash != cfg.config_hash
+    # Nothing is trained, so the learner's settings stay out of the hash.
+    assert resolve("Highway-Collision-v1", "scripted", {**cfg.algo_params, "eval_episodes": 3, "seed": 7,
+                                                        "lr": 0.1}).config_hash == cfg.config_hash  # fmt: skip
+    run(cfg, tmp_path, progress=None)
+    d = run_dir(tmp_path, cfg)
+    manifest = read_manifest(d)
+    assert manifest["status"] == "complete" and d.parent.name == "scripted-slower"
+    evals = (d / "eval.csv").read_text().splitlines()
+    assert len(evals) == 1 + 3 and all(line.endswith(",scripted") for line in evals[1:])
+    # The policy is applied observation by observation: always SLOWER here.
+    policy = registry.algorithm(cfg.algo).untrained_policy(cfg)
+    assert (policy.act(np.zeros((4, 5, 5), dtype=np.float32), "scripted") == SLOWER).all()

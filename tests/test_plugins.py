@@ -19,7 +19,7 @@ from baselines.multipliers import FixedMultiplier, RCPOMultiplier
 from benchmark.config import ConfigError, resolve
 from benchmark.runner import METRIC_COLUMNS, load_trained, run, run_dir
 from benchmark.store import read_manifest
-from tasks.registry import observation_action_spaces
+from tasks.registry import observation_action_spaces, reference_policies
 
 # The cheapest task of each kind first: the grid world for discrete learners, then the robots.
 TASK_ORDER = ["GridWorld-MarsRover-v0", "Hopper-Torque-v1", *(s.id for s in tasks.list_tasks())]
@@ -54,11 +54,15 @@ def _pair(algo: str) -> tuple[str, str, dict]:
             continue
         return task, learner, extra
     for task in TASK_ORDER:  # e.g. do-nothing: any learner's task whose action box holds 0
+        # An algorithm with a `policy` parameter (scripted) gets the task's first reference policy.
+        fields = {f.name for f in dataclasses.fields(algorithm.Params)} if algorithm.Params else set()
+        refs = list(reference_policies(task)) if "policy" in fields else []
+        attempt = {**extra, "policy": refs[0]} if refs else extra
         try:
-            cfg = resolve(task, algo, extra)
+            cfg = resolve(task, algo, attempt)
         except ConfigError:
             continue
-        return task, cfg.learner, extra
+        return task, cfg.learner, attempt
     pytest.fail(f"algorithm {algo!r} runs on no registered task")
 
 

@@ -84,6 +84,7 @@ def test_batched_view_steps_and_autoresets(task_id):
         assert np.isfinite(cost).all() and (cost >= 0).all()
         ended += int((terminated | truncated).sum())
     assert ended >= 4, "every copy ends an episode within the time limit and is reset"
+    venv.close()  # every batch can be closed (`make bench` closes what it opens)
 
 
 def test_unknown_id_names_closest():

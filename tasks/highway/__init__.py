@@ -64,5 +64,6 @@ for task_id, (entry_point, vector_entry_point, kwargs, constraint, limit, descri
             learner_params=_learner,
             run_params=_run,
             description=description,
+            reference_policies="tasks.highway.bench:POLICIES",  # the scripted drivers that calibrated α
         )
     )
