@@ -136,7 +136,7 @@ bench: $(STAMP)
 	$(PY) -m benchmark.bench PointMaze-Hazard-v0 --repetitions 3 && \
 	$(PY) -m benchmark.bench GridWorld-MarsRover-v0 --learner dqn --repetitions 3 && \
 	$(PY) -m benchmark.bench Highway-Collision-v1 Highway-Speed-v1 --repetitions 3 --highway 300; \
-	} 2>&1 | grep -v -i -e deprecat -e "^$$" | tee results/bench/bench.txt
+	} 2>&1 | grep -v -i -e deprecat -e "^$$" -e "reward functions were updated" | tee results/bench/bench.txt
 
 clean:
 	rm -rf .cache runs

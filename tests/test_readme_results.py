@@ -208,3 +208,32 @@ def test_highway_tuning_numbers_come_from_the_committed_tuning_runs():
     later = re.search(r"but (0\.\d+) and (0\.\d+) on seeds 101 and\s+102", paragraph).groups()
     for seed, crash in zip((101, 102), later, strict=True):
         assert any(s == seed and shows(crash, c) for s, c, _ in finals), (seed, crash)
+
+
+def _bench() -> str:
+    return (RESULTS / "bench" / "bench.txt").read_text()
+
+
+def _count(text: str) -> float:
+    return float(text.replace(",", ""))
+
+
+def test_throughput_tables_match_the_committed_bench():
+    """Every rate and ratio of the README's Throughput section is a line of results/bench/bench.txt (`make bench`)."""
+    bench = _bench()
+    for task, _, env_only, training, ratio in readme_table("| task | learner, copies | env only"):
+        head = rf"^{re.escape(task)} \(.*?\n(?:.*\n)*?"  # the task's measurement, up to its first median line
+        medians = re.search(head + r"  median env-only (\d+) steps/s, training (\d+)", bench, re.M)
+        assert medians, f"bench.txt has no measurement of {task}"
+        assert (_count(env_only), _count(training)) == (float(medians[1]), float(medians[2])), task
+        assert f"{task}: ratio training / env-only: {ratio}" in bench
+    for env, rate, ratio in readme_table("| env | steps/s | × highway-fast-v0"):
+        name = env.split(" (")[0]
+        times, per_core = re.fullmatch(r"([\d.]+) \(([\d.]+)\)", ratio).groups()
+        line = re.search(rf"^  {re.escape(name)} +{re.escape(rate)} steps/s,.*ratio to highway-fast-v0 +{times} "
+                         rf"\(per core +{per_core}\)$", bench, re.M)  # fmt: skip
+        assert line, f"bench.txt has no line for {env} at {rate} steps/s, {ratio}"
+    for robot, gym, pool, ratio in readme_table("| robot | gymnasium (steps/s)"):
+        line = re.search(rf"^  {robot} +gymnasium +{_count(gym):.0f} steps/s .*EnvPool +{_count(pool):.0f} \(.*; "
+                         rf"EnvPool / gymnasium {ratio}$", bench, re.M)  # fmt: skip
+        assert line, f"bench.txt has no line for {robot}: {gym}, {pool}, {ratio}"
