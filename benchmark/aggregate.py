@@ -36,7 +36,7 @@ SUMMARY_COLUMNS = [
     "env_steps", "wall_s", "eval_episodes", "config_hash", "commit", "dirty",
 ]  # fmt: skip
 CURVE_COLUMNS = ["task", "label", "limit", "seed", "env_steps", "metric", "value"]
-CURVE_METRICS = ["ep_return", "ep_cost", "multiplier", "constraint_estimate"]
+CURVE_METRICS = ["ep_return", "ep_cost", "multiplier", "constraint_estimate", "ep_length"]
 CURVE_POINTS = 40
 FEASIBLE_WINDOW = 20  # metrics rows in the rolling mean that `steps_to_feasible` reads
 

@@ -57,8 +57,8 @@ def test_collect_one_row_per_complete_run(tmp_path):
     assert row["gap"] == pytest.approx(manifest["summary"]["gap"])
     assert (fixed["feasible"] == (fixed["exact_cost"] <= fixed["limit"])).all()
     assert fixed["gap"].nunique() == 2  # the optimum differs between the limits
-    assert set(curves["metric"]) == {"ep_return", "ep_cost", "multiplier", "constraint_estimate"}
-    assert len(curves) == 5 * 4 * 2  # 5 scored rows × 4 metrics × 2 points (10240 steps, 5120 per metrics row)
+    assert set(curves["metric"]) == {"ep_return", "ep_cost", "multiplier", "constraint_estimate", "ep_length"}
+    assert len(curves) == 5 * 5 * 2  # 5 scored rows × 5 metrics × 2 points (10240 steps, 5120 per metrics row)
     only, _ = collect(runs, hashes={cfgs[0].config_hash})  # e.g. the runs of one suite
     assert list(only["config_hash"]) == [cfgs[0].config_hash]
     a, _ = write(runs, tmp_path / "out")

@@ -198,3 +198,20 @@ def test_methods_below_the_do_nothing_policy_are_marked(tmp_path):
     text = markdown_tables(Result())
     rcpo_line = next(line for line in text.splitlines() if line.startswith("| rcpo"))
     assert BELOW_DO_NOTHING in rcpo_line and "training did worse than doing nothing" in text
+
+
+def test_curves_figure_adds_episode_lengths_when_the_curves_have_them(toy_dir, tmp_path):
+    """A fourth row of panels (episode length over training) only where the curves carry ``ep_length``."""
+    import matplotlib.image
+
+    curves = pd.read_csv(toy_dir / "curves.csv")
+    lengths = curves[curves["metric"] == "ep_return"].assign(metric="ep_length", value=30.0)
+    with_lengths = tmp_path / "lengths"
+    with_lengths.mkdir()
+    write_csv(pd.read_csv(toy_dir / "summary.csv"), with_lengths / "summary.csv")
+    write_csv(pd.concat([curves, lengths], ignore_index=True), with_lengths / "curves.csv")
+    heights = []
+    for d in (toy_dir, with_lengths):
+        write_report(d, title="Toy")
+        heights.append(matplotlib.image.imread(d / "figures" / f"curves-{TASK}.png").shape[0])
+    assert heights[1] == pytest.approx(heights[0] * (8.4 + 2.8) / 8.4, rel=0.01)

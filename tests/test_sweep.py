@@ -315,15 +315,19 @@ def test_highway_tuning_runs_are_held_out():
 
 
 def test_the_highway_suite_is_the_issue_protocol():
-    """Both tasks × (RCPO, unconstrained, a log grid of >= 4 fixed penalties) × >= 5 seeds, one setting for both."""
+    """Both tasks × (RCPO, unconstrained, a log grid of >= 4 fixed penalties) × >= 5 seeds, one setting for both;
+    beside them the untrained reference drivers, always-slower among them."""
     suite = load_suite(SUITES[0].parent / "highway.toml")
     assert {c.task for c in suite.runs} == {"Highway-Collision-v1", "Highway-Speed-v1"}
     assert len({c.seed for c in suite.runs}) >= 5
     fixed = sorted({c.penalty for c in suite.runs if c.algo == "fixed"})
     assert len(fixed) >= 4 and len({round(b / a, 6) for a, b in itertools.pairwise(fixed)}) <= 2  # log-spaced
-    assert {c.algo for c in suite.runs} == {"rcpo", "fixed", "unconstrained"}
-    settings = {(c.steps, c.multiplier_lr, c.limit_margin, tuple(sorted(c.learner_params.items()))) for c in suite.runs}
+    assert {c.algo for c in suite.runs} == {"rcpo", "fixed", "unconstrained", "scripted"}
+    assert {c.label for c in suite.runs if c.algo == "scripted"} == {"scripted-slower", "scripted-gap"}
+    trained = [c for c in suite.runs if c.algo != "scripted"]
+    settings = {(c.steps, c.multiplier_lr, c.limit_margin, tuple(sorted(c.learner_params.items()))) for c in trained}
     assert len(settings) == 1, "the same DQN and RCPO settings on both tasks"
+    assert len({c.eval_episodes for c in suite.runs}) == 1, "the references are scored on as many episodes"
     # Each task's penalty is its constraint's Lagrangian (a mean constraint's is r − λ·(c − α)).
-    shapes = {(c.task, c.penalty_shape) for c in suite.runs}
+    shapes = {(c.task, c.penalty_shape) for c in trained}
     assert shapes == {("Highway-Collision-v1", "classic"), ("Highway-Speed-v1", "lagrangian")}

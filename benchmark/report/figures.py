@@ -82,7 +82,12 @@ def figures(result: ResultSet, out: Path) -> list[Path]:
 def _curves_figure(plt, task, limits, c, fixed, result, logscale, out) -> list[Path]:
     rows = [("ep_return", "episode return (training)"), ("constraint_estimate", "constraint estimate Ĵ_C")]
     rows.append(("multiplier", "multiplier λ"))
-    fig, axes = plt.subplots(len(rows), len(limits), figsize=(5.2 * len(limits), 8.4), sharex=True, squeeze=False)
+    # Episode lengths show a penalty that pays for ending episodes early (the robots falling); tables made before
+    # the curves carried them have none, and their figures stay as they were.
+    if (c["metric"] == "ep_length").any():
+        rows.append(("ep_length", "episode length (training)"))
+    size = (5.2 * len(limits), 8.4 + 2.8 * (len(rows) - 3))  # 8.4 exactly for three rows: old figures unchanged
+    fig, axes = plt.subplots(len(rows), len(limits), figsize=size, sharex=True, squeeze=False)
     for j, a in enumerate(limits):
         ca = c[c["limit"] == a]
         for label in sorted(ca["label"].unique(), key=method_order):
