@@ -14,6 +14,7 @@ import pandas as pd
 
 from benchmark import aggregate, claims, integrity
 from benchmark.methods import FEW_SEEDS, method_order
+from benchmark.report import paper
 from benchmark.report.figures import figures
 from benchmark.report.load import FRONTIER_POINTS, ResultSet, load
 from benchmark.report.tables import latex_tables, markdown_tables
@@ -134,7 +135,11 @@ def write_report(
     tex.write_text(latex_tables(result))
     figs = figures(result, out / "figures")
     report = [f"# {title}", "", "## Protocol", "", *protocol(result), "", "## Tables", ""]
-    report += [tables, *integrity.report_section(result.summary, result.provenance), "## Figures", ""]
+    report += [tables, *integrity.report_section(result.summary, result.provenance)]
+    beside = paper.side_by_side(result.summary)
+    if beside:
+        report += ["## The paper's Table 2 beside ours", "", *beside]
+    report += ["## Figures", ""]
     for f in figs:
         if f.suffix == ".png":
             report += [f"![{f.stem}](figures/{f.name})", ""]

@@ -1,0 +1,57 @@
+"""The paper's Table 2 beside ours (`benchmark.report.paper`): the paper's numbers as the issue gives them, ours
+as mean [95% Student-t interval] over seeds, computed by hand here."""
+
+import numpy as np
+import pandas as pd
+
+from benchmark.aggregate import SUMMARY_COLUMNS
+from benchmark.report import paper
+from tests.test_report import summary_rows
+
+# The issue's copy of the paper's Table 2 (torque % / reward), row by row, robots in the paper's order.
+ISSUE = """
+| λ = 0 | 30.4 / 94.4 | 24.6 / 3364.1 | 31.5 / 2610.7 | 28.6 / 617.1 | 37.8 / 2989.5 | 36.7 / 1313.1 |
+| λ = 0.00001 | 37.4 / 65.1 | 28.4 / 3198.9 | 31.4 / 1768.2 | 28.1 / 617.1 | 40.8 / 2462.3 | 35.9 / 1233.5 |
+| λ = 0.1 | 32.8 / 16.5 | 13.6 / 823.5 | 15.7 / 865.9 | 28.5 / 1151.8 | 13.87 / −0.4 | 16.6 / 1012.2 |
+| λ = 100 | 2.4 / 11.7 | 17.8 / 266.1 | 14.3 / 329.4 | 30.5 / 119.4 | 13.9 / −2.4 | 16.7 / 957.2 |
+| RCPO | 24 / 72.7 | 25.2 / 591.6 | 26 / 1138.5 | 24.3 / 606.1 | 26.7 / 1547.1 | 15.2 / 1031.5 |
+"""
+ROBOTS = ["Swimmer", "Walker2d", "Hopper", "Humanoid", "HalfCheetah", "Ant"]
+LABELS = {"λ = 0": "unconstrained", "λ = 0.00001": "fixed-1e-05", "λ = 0.1": "fixed-0.1", "λ = 100": "fixed-100"}
+
+
+def test_table2_is_the_papers():
+    for line in ISSUE.strip().splitlines():
+        name, *cells = [c.strip() for c in line.strip("|").split("|")]
+        label = LABELS.get(name, "rcpo")
+        for robot, cell in zip(ROBOTS, cells, strict=True):
+            torque, reward = (float(x.replace("−", "-")) for x in cell.split(" / "))
+            assert paper.TABLE2[robot][label] == (torque, reward), (robot, label)
+    assert list(paper.TABLE2) == ROBOTS
+
+
+def _hopper(label, returns, torques, deterministic):
+    rows = summary_rows(label, 0.25, returns, torques)
+    for row, d in zip(rows, deterministic, strict=True):
+        row.update(task="Hopper-Torque-v1", final_return_deterministic=d, config_hash=label + str(row["seed"]))
+    return rows
+
+
+def test_side_by_side_by_hand():
+    s = pd.DataFrame(
+        _hopper("rcpo", [1000.0, 1200.0, 1100.0], [0.2, 0.24, 0.22], [1500.0, 1500.0, 1500.0])
+        + _hopper("fixed-0.1-lagrangian", [5.0] * 3, [0.1] * 3, [5.0] * 3),  # not one of the paper's rows
+        columns=[*SUMMARY_COLUMNS],
+    )
+    lines = paper.side_by_side(s)
+    assert lines[0] == paper.NOTE and "### Hopper (Hopper-Torque-v1)" in lines
+    rcpo = next(line for line in lines if line.startswith("| rcpo |"))
+    # Mean 1100 ± t(2, 0.975) · 100 / √3 = 1100 ± 248.4; torque 22 ± 4.303 · 2 / √3 = 22 ± 4.968 (in %).
+    half = 4.302652729911275 * 100 / np.sqrt(3)
+    assert rcpo == (
+        f"| rcpo | 26 | 22 [{22 - half / 50:.4g}, {22 + half / 50:.4g}] | 1138.5 | 1100 [{1100 - half:.4g}, "
+        f"{1100 + half:.4g}] | 1500 [1500, 1500] | 3 |"
+    )
+    assert "| unconstrained | 31.5 | not run | 2610.7 | not run | not run | 0 |" in lines
+    assert not any("lagrangian" in line for line in lines)
+    assert paper.side_by_side(s.assign(task="Toy-A-v0")) == []  # no robot of the paper's: no section
