@@ -237,3 +237,15 @@ def test_throughput_tables_match_the_committed_bench():
         line = re.search(rf"^  {robot} +gymnasium +{_count(gym):.0f} steps/s .*EnvPool +{_count(pool):.0f} \(.*; "
                          rf"EnvPool / gymnasium {ratio}$", bench, re.M)  # fmt: skip
         assert line, f"bench.txt has no line for {robot}: {gym}, {pool}, {ratio}"
+
+
+def test_highway_results_table_matches_the_summary():
+    """The README's highway table is results/highway/summary.csv's method rows (each method's mark included)."""
+    s = pd.read_csv(RESULTS / "highway" / "summary.csv")
+    table = readme_table("| task | method | seeds n | constraint [95% CI]")
+    assert {(task, label) for task, label, *_ in table} == set(zip(s["task"], s["label"], strict=True))
+    for task, label, n, constraint, ret in table:
+        row = rows_at(s, task, 0.1)[label]
+        assert int(n) == row.seeds, (task, label)
+        assert shows_interval(constraint, row.constraint, row.mark), (task, label, constraint)
+        assert shows_interval(ret, row.ret), (task, label, ret)
