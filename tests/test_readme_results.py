@@ -1,5 +1,6 @@
 """The README's result tables match the committed tables they cite (`results/<name>/summary.csv`, `oracle.csv`)."""
 
+import json
 import re
 
 import numpy as np
@@ -249,3 +250,15 @@ def test_highway_results_table_matches_the_summary():
         assert int(n) == row.seeds, (task, label)
         assert shows_interval(constraint, row.constraint, row.mark), (task, label, constraint)
         assert shows_interval(ret, row.ret), (task, label, ret)
+
+
+def test_robot_wall_times_are_those_of_the_committed_runs():
+    """The README's per-robot wall times are the range of the committed unconstrained runs' `wall_s`."""
+    sentence = re.search(r"The committed unconstrained runs \(1M steps.*?\(`wall_s`", README, re.S)[0]
+    quoted = {robot: (int(a), int(b)) for robot, a, b in re.findall(r"(\w+) (\d+)–(\d+) s", sentence)}
+    walls: dict[str, list[float]] = {}
+    for path in (RESULTS / "mujoco" / "runs").glob("*/unconstrained/*/manifest.json"):
+        m = json.loads(path.read_text())
+        if m["status"] == "complete":
+            walls.setdefault(path.parts[-4].split("-")[0], []).append(m["wall_s"])
+    assert quoted == {robot: (round(min(w)), round(max(w))) for robot, w in walls.items()}
