@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 import tasks
-from baselines.registry import learned
+from baselines.registry import algorithm, learned
 from benchmark import store
 
 SUMMARY_COLUMNS = [
@@ -168,7 +168,16 @@ def scored_limits(manifests: list[dict]) -> dict[str, list[float]]:
     return {task: sorted(v) for task, v in limits.items()}
 
 
+def _metrics(path: Path, manifest: dict) -> pd.DataFrame:
+    """A run's metrics rows; an untrained policy (do-nothing, scripted) has none, and its log is an empty file."""
+    if not algorithm(manifest["algo"]).trains and path.stat().st_size == 0:
+        return pd.DataFrame(columns=["env_steps", *CURVE_METRICS], dtype=np.float64)
+    return pd.read_csv(path)
+
+
 def _curve_points(metrics: pd.DataFrame) -> pd.DataFrame:
+    if metrics.empty:
+        return pd.DataFrame(columns=["env_steps", *CURVE_METRICS])
     chunks = np.array_split(np.arange(len(metrics)), min(CURVE_POINTS, len(metrics)))
     rows = []
     for idx in chunks:
@@ -202,7 +211,7 @@ def collect_runs(
     runs = []
     for directory, m in complete_runs(root, hashes):
         try:
-            runs.append((m, pd.read_csv(directory / "metrics.csv")))
+            runs.append((m, _metrics(directory / "metrics.csv", m)))
         except (OSError, ValueError) as e:  # pandas' parser errors are ValueErrors
             reason = f"metrics.csv: unreadable ({type(e).__name__}: {e})"
             skipped.append({"run": str(directory.relative_to(root)), "status": "damaged", "reason": reason})

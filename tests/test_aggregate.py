@@ -64,3 +64,18 @@ def test_collect_one_row_per_complete_run(tmp_path):
     a, _ = write(runs, tmp_path / "out")
     pd.testing.assert_frame_equal(pd.read_csv(a), pd.read_csv(write(runs, tmp_path / "again")[0]))
     assert a.read_text() == (tmp_path / "again" / "summary.csv").read_text()  # byte-for-byte reproducible
+
+
+def test_untrained_runs_are_rows_without_curves(tmp_path):
+    """A do-nothing run has no metrics rows (its metrics.csv is empty): it is a table row, not a damaged run."""
+    from benchmark.aggregate import collect_runs
+
+    runs = tmp_path / "runs"
+    cfg = resolve("Hopper-Torque-v1", "do-nothing", {"eval_episodes": 2, "seed": 3})
+    run(cfg, runs, progress=None)
+    assert (run_dir(runs, cfg) / "metrics.csv").stat().st_size == 0
+    summary, curves, skipped = collect_runs(runs)
+    assert skipped == [] and curves.empty
+    row = summary.iloc[0]
+    assert row["label"] == "do-nothing" and row["env_steps"] == 0 and row["final_constraint"] == 0.0
+    assert np.isfinite(row["final_return"]) and np.isnan(row["auc_return"]) and np.isnan(row["steps_to_feasible"])

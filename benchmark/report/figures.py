@@ -7,6 +7,7 @@ Figures are saved as PNG and PDF without timestamps, so the same data gives the 
 
 from __future__ import annotations
 
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +44,8 @@ def _style(label: str, fixed_labels: list[str]):
     }
     if label in named:
         return named[label]
+    if label.startswith("scripted-"):  # reference drivers: grey, a marker per policy name (stable across reports)
+        return ("0.35", 1.2, "v^<>p"[zlib.crc32(label.encode()) % 5])
     cmap = matplotlib.colormaps["viridis"]
     i = fixed_labels.index(label) if label in fixed_labels else 0
     return (cmap(i / max(len(fixed_labels) - 1, 1) * 0.85), 0.8, "o")
