@@ -34,7 +34,7 @@ import scipy.stats
 
 from benchmark import stats
 from benchmark.aggregate import column_name, has_deterministic, return_column
-from benchmark.methods import MARKS, MethodRow, groups, method_order, method_rows
+from benchmark.methods import FIXED_LABEL, MARKS, MethodRow, groups, method_order, method_rows
 
 SIGNIFICANCE = 0.05
 VERDICTS = {True: "supported", False: "not supported", None: "inconclusive"}
@@ -268,6 +268,22 @@ def _fit_of(statuses: list[str]) -> bool | None:
     return _all([{"fits": True, "worse": False, "infeasible": False}.get(x) for x in statuses])
 
 
+def merge_shapes(s: pd.DataFrame) -> tuple[pd.DataFrame, bool]:
+    """``s`` with ``fixed-<λ>-lagrangian`` relabelled ``fixed-<λ>`` when no task runs one λ in both shapes.
+
+    A result set may shape each task's penalty as that task's constraint needs (the highway: ``r − λ·c`` for a crash
+    probability, ``r − λ·(c − α)`` for a mean speed cost); then "one fixed penalty" across tasks is one λ, in each
+    task's shape. Where some task runs both shapes of a λ (the robots), they stay two methods. Returns the frame and
+    whether it relabelled.
+    """
+    parsed = s["label"].str.extract(FIXED_LABEL)
+    fixed = parsed[0].notna()
+    both = s[fixed].assign(value=parsed[0], shaped=parsed[1].notna()).groupby(["task", "value"])["shaped"].nunique()
+    if not fixed.any() or (both > 1).any() or not parsed[1].notna().any():
+        return s, False
+    return s.assign(label=np.where(fixed, "fixed-" + parsed[0].fillna(""), s["label"])), True
+
+
 def no_fixed_penalty_fits(s: pd.DataFrame, by: str, protocol: Protocol = STOCHASTIC) -> Claim:
     """Claims 4 (``by="limit"``, one task) and 6 (``by="task"``): no single fixed penalty fits every limit / task.
 
@@ -370,6 +386,16 @@ def against_best_fixed_penalty(s: pd.DataFrame, protocol: Protocol = STOCHASTIC)
     )
 
 
+def _one_lambda_per_task(s: pd.DataFrame, protocol: Protocol) -> Claim:
+    """Claim 6 on `merge_shapes` of ``s``, saying so when it merged the shapes."""
+    merged, relabelled = merge_shapes(s)
+    claim = no_fixed_penalty_fits(merged, by="task", protocol=protocol)
+    if not relabelled:
+        return claim
+    note = "; a λ counts as one penalty in each task's shape (fixed-λ here is fixed-λ-lagrangian where so trained)"
+    return dataclasses.replace(claim, criterion=claim.criterion + note)
+
+
 def reference_labels(s: pd.DataFrame) -> list[str]:
     """Labels of the untrained reference policies in ``s`` (``do-nothing``, ``scripted-<policy>``), sorted."""
     from baselines.registry import algorithm
@@ -447,7 +473,7 @@ def check(summary: pd.DataFrame) -> list[str]:
         if shared:
             found += [
                 feasible_on_every_task(across, protocol),
-                no_fixed_penalty_fits(across, by="task", protocol=protocol),
+                _one_lambda_per_task(across, protocol),
                 against_best_fixed_penalty(across, protocol),
             ]
         if references:

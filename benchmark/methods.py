@@ -28,12 +28,12 @@ MARKS = {"feasible": "✓", "infeasible": "✗", "unclear": "~"}
 FEW_SEEDS = 5  # below this many seeds a table row carries a warning
 
 
-_FIXED = re.compile(r"fixed-([0-9.eE+-]+?)(-lagrangian)?$")
+FIXED_LABEL = re.compile(r"fixed-([0-9.eE+-]+?)(-lagrangian)?$")
 
 
 def method_order(label: str):
     """Sort key of method labels: learned rules, the others, then fixed penalties by shape and value."""
-    fixed = _FIXED.match(label)
+    fixed = FIXED_LABEL.match(label)
     if fixed:
         return (2, 1 if fixed.group(2) else 0, float(fixed.group(1)), label)
     return (0 if learned(label) else 1, 0, 0.0, label)

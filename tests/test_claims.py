@@ -221,3 +221,15 @@ def test_check_adds_claim_8_only_with_reference_policies():
     s = _with_references([0.05] * 5, [3.0, 3.1, 2.9, 3.0, 3.0])
     assert any(line.startswith("8.") for line in claims.check(s))
     assert not any(line.startswith("8.") for line in claims.check(toy_summary()))
+
+
+def test_claim_6_merges_shapes_only_where_each_task_has_one():
+    rows = [summary_rows(label, 0.4, [1.0] * 3, [0.1] * 3) for label in ("rcpo", "fixed-1")]
+    a = with_task(table(*rows), "Toy-A-v0")
+    b = with_task(table(summary_rows("fixed-1-lagrangian", 0.4, [1.0] * 3, [0.1] * 3)), "Toy-B-v0")
+    merged, relabelled = claims.merge_shapes(pd.concat([a, b], ignore_index=True))
+    assert relabelled and set(merged["label"]) == {"rcpo", "fixed-1"}
+    # Task A running both shapes of λ = 1 keeps them two methods.
+    both = pd.concat([a, b, with_task(b, "Toy-A-v0")], ignore_index=True)
+    assert claims.merge_shapes(both)[1] is False
+    assert claims.merge_shapes(a)[1] is False  # nothing to merge

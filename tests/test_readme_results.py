@@ -262,3 +262,18 @@ def test_robot_wall_times_are_those_of_the_committed_runs():
         if m["status"] == "complete":
             walls.setdefault(path.parts[-4].split("-")[0], []).append(m["wall_s"])
     assert quoted == {robot: (round(min(w)), round(max(w))) for robot, w in walls.items()}
+
+
+def test_highway_rcpo_seeds_and_claims_come_from_the_committed_runs_and_report():
+    """The per-seed crash rates, final λ and claim differences the README quotes for the highway."""
+    runs = [json.loads(p.read_text()) for p in (RESULTS / "highway" / "runs" / "Highway-Collision-v1" / "rcpo").glob(
+        "*/manifest.json")]  # fmt: skip
+    crashes = sorted(m["summary"]["eval_constraint"] for m in runs)
+    lam = [m["summary"]["final_multiplier"] for m in runs]
+    quoted = re.search(r"five end inside α \(([\d., ]+)\), one at ([\d.]+)", README).groups()
+    assert sorted([*map(float, quoted[0].split(", ")), float(quoted[1])]) == crashes
+    assert f"final λ {min(lam):.2f}–{max(lam):.2f}" in README
+    report = (RESULTS / "highway" / "REPORT.md").read_text()
+    for phrase in ("RCPO − scripted-slower +5.677 [+4.578, +6.776]", "(p = 0.00041)", "+3.139 [+2.037, +4.241]",
+                   "(p = 0.00071)", "+0.004103 [-0.4348, +0.443]", "(p = 0.983)", "add up to 3.43 h"):  # fmt: skip
+        assert phrase in report, phrase

@@ -24,12 +24,13 @@ def protocol(result: ResultSet) -> list[str]:
     """How the numbers were made: seeds, budget, final-value measurement, statistics, provenance."""
     s = result.summary
     seeds = sorted(s["seed"].unique())
-    budgets = sorted(s["env_steps"].unique())
+    budgets = sorted(s.loc[s["env_steps"] > 0, "env_steps"].unique())  # untrained references train for 0 steps
     episodes = sorted(s["eval_episodes"].unique())
     unique_runs = s.drop_duplicates("config_hash")
     lines = [
         f"- Runs: {len(unique_runs)} ({', '.join(f'{n} {lab}' for lab, n in _counts(unique_runs))}); seeds "
-        f"{_span(seeds)}; budget {', '.join(f'{b:,}' for b in budgets)} env steps per run.",
+        f"{_span(seeds)}; budget {', '.join(f'{b:,}' for b in budgets)} env steps per run"
+        + (" (the untrained reference policies: none)." if (s["env_steps"] == 0).any() else "."),
         f"- Final values: the final policy in the mode it was trained in (stochastic; greedy in Q for DQN, which "
         f"trains ε-greedy) on {', '.join(str(e) for e in episodes)} fresh evaluation "
         "episodes seeded apart from training, one episode per env copy (return and constraint, MC)."

@@ -109,6 +109,10 @@ def load(source: Path, frontier_points: int = FRONTIER_POINTS, suite: Path | Non
         path = source / "oracle.csv"
         oracle = pd.read_csv(path) if path.exists() else oracle_table(summary, frontier_points)
         return ResultSet(summary, curves, oracle, prov)
+    # A folder that holds runs and an earlier report (results/highway) is rebuilt with that report's suite and title.
+    prior = aggregate.read_provenance(source) if source.is_dir() else {}
+    if suite is None and prior.get("suite_file"):
+        suite = _suite_path(prior["suite_file"])
     hashes, expected = None, None
     if suite is not None:
         from benchmark.store import run_dir
@@ -117,10 +121,31 @@ def load(source: Path, frontier_points: int = FRONTIER_POINTS, suite: Path | Non
         parsed = load_suite(suite)
         hashes = {cfg.config_hash for cfg in parsed.runs}
         expected = [run_dir(Path(), cfg) for cfg in parsed.runs]
-    summary, curves, left_out = aggregate.read_results(source, hashes, expected)
-    prov = provenance(source, hashes)
+    # A report folder keeps its runs in runs/ (results/highway/runs): the suite's run paths are relative to that.
+    runs = source / "runs" if (source / "runs").is_dir() else source
+    summary, curves, left_out = aggregate.read_results(runs, hashes, expected)
+    prov = provenance(runs, hashes)
     if suite is not None:
-        prov.update(suite=parsed.name, suite_runs=len(parsed.runs))
+        prov.update(suite=parsed.name, suite_runs=len(parsed.runs), suite_file=_suite_name(Path(suite)))
+    if prior.get("title"):
+        prov["title"] = prior["title"]
     if left_out:
         prov["left_out"] = left_out
     return ResultSet(summary, curves, oracle_table(summary, frontier_points), prov)
+
+
+_ROOT = Path(__file__).resolve().parents[2]  # the repository, where suite files live under benchmark/suites/
+
+
+def _suite_name(path: Path) -> str:
+    """The suite file as recorded in ``provenance.json``: relative to the repository when inside it."""
+    try:
+        return str(path.resolve().relative_to(_ROOT))
+    except ValueError:
+        return str(path)
+
+
+def _suite_path(recorded: str) -> Path:
+    """A recorded suite file: relative to the repository if so recorded (any working directory), else as is."""
+    path = Path(recorded)
+    return path if path.is_absolute() else _ROOT / path
