@@ -147,14 +147,12 @@ def left_out(root: Path, hashes: set[str] | None = None, expected: list[Path] | 
 def reads_limit(manifest: dict) -> bool:
     """Whether the run's training used α: a learned multiplier, or a penalty of the ``lagrangian`` shape r − λ·(c − α).
 
-    Such a run is scored at its own limit only; any other (a frozen classic penalty, unconstrained, do-nothing) is
-    scored against every limit of its task.
+    Such a run is scored at its own limit only; any other (a frozen classic penalty, unconstrained, an untrained
+    reference policy) is scored against every limit of its task. Only a rule that reads a penalty λ (``fixed``) is
+    shaped by α: at λ = 0 or untrained, the shape changes nothing.
     """
-    shaped = manifest.get("config", {}).get("penalty_shape") == "lagrangian" and manifest["algo"] not in (
-        "unconstrained",
-        "do-nothing",
-    )
-    return learned(manifest["algo"]) or shaped
+    shaped = manifest.get("config", {}).get("penalty_shape") == "lagrangian"
+    return learned(manifest["algo"]) or (shaped and "penalty" in algorithm(manifest["algo"]).reads)
 
 
 def scored_limits(manifests: list[dict]) -> dict[str, list[float]]:
