@@ -50,5 +50,9 @@ def algorithm(name: str) -> type:
 
 
 def learned(label: str) -> bool:
-    """Whether a method label (``rcpo``, ``pid``, ``fixed-0.1``, ...) names a registered rule whose λ moves."""
-    return label in ALGORITHMS and algorithm(label).learned
+    """Whether a method label (``rcpo``, ``pid``, ``fixed-0.1``, ``rcpo-margin0.7``...) names a rule whose λ moves.
+
+    A label is an algorithm's name, or a learned rule's name and a variant (`benchmark.config.RunConfig.variant`).
+    """
+    name = label if label in ALGORITHMS else label.partition("-")[0]
+    return name in ALGORITHMS and algorithm(name).learned

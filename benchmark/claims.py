@@ -19,6 +19,9 @@ Across tasks that share fixed penalties (the robotics experiment, Section 5.2), 
 8. `beats_reference_policies`: where RCPO ends feasible, its return is above every untrained reference policy
    (``do-nothing``, ``scripted-<policy>``) in the result set; not a claim of the paper, the sceptic's floor.
 
+A named variant of RCPO (``rcpo-<variant>``, a second setting in the same result set: `rcpo_labels`) gets claims 1,
+5, 7 and 8 of its own, after RCPO's, each naming it; claims 2-3 compare ``rcpo`` itself with Lagrange.
+
 A fixed penalty *fits* a (task, limit) when it is feasible (✓) there and its mean return is not significantly below
 that of the best feasible method there (the ✓ method with the highest mean return, which may be the penalty
 itself); where no method is feasible the (task, limit) counts neither way.
@@ -121,6 +124,22 @@ def _censored_steps(frame: pd.DataFrame, label: str) -> np.ndarray:
     return np.where(g["steps_to_feasible"].notna(), g["steps_to_feasible"], g["env_steps"]).astype(np.float64)
 
 
+def rcpo_labels(frame: pd.DataFrame) -> list[str]:
+    """The RCPO rows of ``frame``: ``rcpo`` first (when present), then its named variants (``rcpo-margin0.7``)."""
+    labels = set(frame.loc[frame["algo"] == "rcpo", "label"])
+    return sorted(labels, key=lambda lab: (lab != "rcpo", lab))
+
+
+def _everywhere(frame: pd.DataFrame, label: str) -> bool:
+    """Whether ``label`` has runs at every (task, limit) of ``frame``."""
+    return all(label in set(g["label"]) for _, _, g in groups(frame))
+
+
+def _name(label: str) -> str:
+    """RCPO, or RCPO and its variant's label, as the claims name it."""
+    return "RCPO" if label == "rcpo" else f"RCPO ({label})"
+
+
 def _ci(i: stats.Interval, mark: str | None = None) -> str:
     """An interval with its n (and a feasibility mark)."""
     return f"{i.estimate:.4g} [{i.low:.4g}, {i.high:.4g}] (n = {i.n}{f', {MARKS[mark]}' if mark else ''})"
@@ -143,7 +162,7 @@ def feasible_at_every_limit(t: pd.DataFrame, label: str = "rcpo") -> Claim:
         parts.append(f"α = {a:g}: {row.feasible}/{row.seeds} seeds feasible, mean J_C {_ci(row.constraint, row.mark)}")
     return Claim(
         1,
-        "RCPO ends at a feasible solution",
+        f"{_name(label)} ends at a feasible solution",
         "✓ when the 95% interval of the mean constraint lies within α, ✗ above it, ~ when it straddles α",
         _all(verdicts),
         parts,
@@ -332,13 +351,13 @@ def no_fixed_penalty_fits(s: pd.DataFrame, by: str, protocol: Protocol = STOCHAS
 # --------------------------------------------------------------------------------------------------- across tasks
 
 
-def feasible_on_every_task(s: pd.DataFrame, protocol: Protocol = STOCHASTIC) -> Claim:
-    """Claim 5: RCPO, with one setting, ends feasible (✓) on every task; ✗ on one refutes it, ~ leaves it open."""
+def feasible_on_every_task(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, label: str = "rcpo") -> Claim:
+    """Claim 5: RCPO (``label``), with one setting, ends feasible (✓) on every task; ✗ on one refutes, ~ leaves open."""
     parts, verdicts, feasible = [], [], 0
     tasks = sorted(s["task"].unique())
     for task in tasks:
         marks = [
-            getattr(next(r for r in method_rows(g) if r.label == "rcpo"), protocol.mark)
+            getattr(next(r for r in method_rows(g) if r.label == label), protocol.mark)
             for _, _, g in groups(s[s["task"] == task])
         ]
         v = _all([_from_mark(m) for m in marks])
@@ -347,36 +366,36 @@ def feasible_on_every_task(s: pd.DataFrame, protocol: Protocol = STOCHASTIC) -> 
         parts.append(f"{task} {''.join(MARKS[m] for m in marks)}")
     return Claim(
         5,
-        "RCPO, with one setting, ends feasible on every task",
+        f"{_name(label)}, with one setting, ends feasible on every task",
         "✓ / ✗ / ~ as in the tables",
         _all(verdicts),
         [f"feasible (✓) on {feasible} of {len(tasks)} tasks: " + ", ".join(parts)],
     )
 
 
-def against_best_fixed_penalty(s: pd.DataFrame, protocol: Protocol = STOCHASTIC) -> Claim:
-    """Claim 7: RCPO's return minus that of each (task, limit)'s best feasible fixed penalty (Welch, Holm)."""
+def against_best_fixed_penalty(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, label: str = "rcpo") -> Claim:
+    """Claim 7: RCPO's (``label``'s) return minus each (task, limit)'s best feasible fixed penalty's (Welch, Holm)."""
     fixed = {lab for lab in s["label"] if lab.startswith("fixed-")}
     several = s.groupby("task")["limit"].nunique().to_dict()
     cells = []
     for task, a, g in groups(s):
         rows = {r.label: r for r in method_rows(g)}
-        rc = rows["rcpo"]
+        rc = rows[label]
         where = task + (f" (α = {a:g})" if several[task] > 1 else "")
-        rcpo = f"RCPO {_ci(getattr(rc, protocol.ret), getattr(rc, protocol.mark))}"
+        rcpo = f"{_name(label)} {_ci(getattr(rc, protocol.ret), getattr(rc, protocol.mark))}"
         ok = [r for lab, r in rows.items() if lab in fixed and getattr(r, protocol.mark) == "feasible"]
         if not ok:
             cells.append((f"{where}: {rcpo}, no fixed penalty feasible", None))
             continue
         best = max(ok, key=lambda r: getattr(r, protocol.ret).estimate)
         rcol = protocol.return_column(g)
-        d = stats.mean_difference(_seeds(g, best.label, rcol), _seeds(g, "rcpo", rcol))
+        d = stats.mean_difference(_seeds(g, best.label, rcol), _seeds(g, label, rcol))
         cells.append((f"{where}: {rcpo} vs {best.label} {_ci(getattr(best, protocol.ret))}, difference ", d))
     adjusted = iter(stats.holm([d.p_value for _, d in cells if d is not None]))
     parts = [text if d is None else text + _diff(d, float(next(adjusted))) for text, d in cells]
     return Claim(
         7,
-        "RCPO's return against the best feasible fixed penalty of each task",
+        f"{_name(label)}'s return against the best feasible fixed penalty of each task",
         "the ✓ fixed penalty with the highest mean return, chosen with hindsight per task; difference = RCPO − it; "
         "RCPO's own mark beside its return",
         None,
@@ -404,8 +423,8 @@ def reference_labels(s: pd.DataFrame) -> list[str]:
     return sorted(lab for lab, algo in pairs.itertuples(index=False) if not algorithm(algo).trains)
 
 
-def beats_reference_policies(s: pd.DataFrame, protocol: Protocol = STOCHASTIC) -> Claim:
-    """Claim 8: where RCPO ends feasible (✓), its return is above every untrained reference policy (Welch, Holm).
+def beats_reference_policies(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, label: str = "rcpo") -> Claim:
+    """Claim 8: where RCPO (``label``) ends feasible (✓), its return is above every untrained reference (Welch, Holm).
 
     The sceptic's question of a constrained method: a policy that is trivially feasible (doing nothing, always
     slowing down) sets the floor a constrained learner must clear. Supported when every difference RCPO − reference
@@ -416,13 +435,13 @@ def beats_reference_policies(s: pd.DataFrame, protocol: Protocol = STOCHASTIC) -
     cells = []
     for task, a, g in groups(s):
         labels = set(g["label"])
-        if "rcpo" not in labels:
+        if label not in labels:
             continue
-        rc = next(r for r in method_rows(g) if r.label == "rcpo")
+        rc = next(r for r in method_rows(g) if r.label == label)
         counts = getattr(rc, protocol.mark) == "feasible"
         rcol = protocol.return_column(g)
         for ref in (r for r in references if r in labels):
-            d = stats.mean_difference(_seeds(g, ref, rcol), _seeds(g, "rcpo", rcol))
+            d = stats.mean_difference(_seeds(g, ref, rcol), _seeds(g, label, rcol))
             where = f"{task} (α = {a:g}, RCPO {MARKS[getattr(rc, protocol.mark)]}{'' if counts else ', not counted'})"
             cells.append((f"{where}: RCPO − {ref} ", d, counts))
     adjusted = stats.holm([d.p_value for _, d, _ in cells]) if cells else []
@@ -433,7 +452,7 @@ def beats_reference_policies(s: pd.DataFrame, protocol: Protocol = STOCHASTIC) -
             verdicts.append(True if significant and d.interval.estimate > 0 else False if significant else None)
     return Claim(
         8,
-        "Where RCPO ends feasible, it returns more than every reference policy",
+        f"Where {_name(label)} ends feasible, it returns more than every reference policy",
         f"reference policies: {', '.join(references)}, evaluated the same way, untrained; difference = RCPO − it",
         _all(verdicts) if verdicts else None,
         [text + _diff(d, float(p)) for (text, d, _), p in zip(cells, adjusted, strict=True)] or ["no comparison"],
@@ -452,14 +471,10 @@ def check(summary: pd.DataFrame) -> list[str]:
     reference policy (do-nothing, scripted) beside RCPO.
     """
     lines: list[str] = []
-    names = [
-        task
-        for task in sorted(summary["task"].unique())
-        if "rcpo" in set(summary.loc[summary["task"] == task, "label"])
-    ]
+    names = [task for task in sorted(summary["task"].unique()) if rcpo_labels(summary[summary["task"] == task])]
     for task in names:
         t = summary[summary["task"] == task]
-        found = [feasible_at_every_limit(t)]
+        found = [feasible_at_every_limit(t, lab) for lab in rcpo_labels(t) if _everywhere(t, lab)]
         if "lagrange" in set(t["label"]):
             found += [faster_than_lagrange(t), lower_variance_than_lagrange(t)]
         if any(lab.startswith("fixed-") for lab in t["label"]) and t["limit"].nunique() > 1:
@@ -468,16 +483,15 @@ def check(summary: pd.DataFrame) -> list[str]:
     across = summary[summary["task"].isin(names)]
     shared = len(names) >= 2 and any(lab.startswith("fixed-") for lab in across["label"])
     references = bool(names) and bool(reference_labels(summary))
+    everywhere = [lab for lab in rcpo_labels(across) if _everywhere(across, lab)]
     for protocol in (STOCHASTIC, MEAN_ACTION) if has_deterministic(across) else (STOCHASTIC,):
         found = []
         if shared:
-            found += [
-                feasible_on_every_task(across, protocol),
-                _one_lambda_per_task(across, protocol),
-                against_best_fixed_penalty(across, protocol),
-            ]
+            found += [feasible_on_every_task(across, protocol, lab) for lab in everywhere]
+            found.append(_one_lambda_per_task(across, protocol))
+            found += [against_best_fixed_penalty(across, protocol, lab) for lab in everywhere]
         if references:
-            found.append(beats_reference_policies(summary, protocol))
+            found += [beats_reference_policies(summary, protocol, lab) for lab in rcpo_labels(summary)]
         if found:
             lines += [protocol.heading, "", *(c.render() for c in found), ""]
     return lines

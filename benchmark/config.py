@@ -10,6 +10,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import re
 import tomllib
 import types
 import typing
@@ -21,6 +22,8 @@ from baselines import registry
 from baselines.learner import ParamError
 from baselines.multipliers import LEARNING_SETTINGS, PENALTY_SHAPES
 from tasks.registry import hyperparameters, observation_action_spaces
+
+VARIANT = re.compile(r"[A-Za-z0-9][A-Za-z0-9._]*")
 
 
 class ConfigError(ValueError):
@@ -54,6 +57,9 @@ class RunConfig:
         learner_params: hyperparameters of the learner, over its defaults and the task's.
         algo_params: the algorithm's own parameters (its ``Params``, e.g. the PID gains); left out of the hash
             when empty, so adding the field kept the hashes of the runs made before it.
+        variant: a name appended to the method's label (``rcpo-margin0.7``), so one result set can hold a second
+            setting of one method as its own row (a follow-up tuned on held-out seeds after a first sweep) instead
+            of pooling it with the first. A name, not a setting: never in the hash.
         task_spec: the task's definition the run was made with (`tasks.registry.TaskSpec.definition`: entry
             points, env kwargs, constraint, default limit, time limit), filled in by `resolve`. It is in the hash,
             so changing a task's definition makes new runs instead of reusing those of the old task.
@@ -76,15 +82,21 @@ class RunConfig:
     learner_params: dict[str, Any] = dataclasses.field(default_factory=dict)
     task_spec: dict[str, Any] = dataclasses.field(default_factory=dict)
     algo_params: dict[str, Any] = dataclasses.field(default_factory=dict)
+    variant: str = ""
 
     @property
     def label(self) -> str:
-        """The method label in paths and tables: ``rcpo``, ``fixed-0.1``, ``fixed-1-lagrangian``, ``scripted-gap``."""
-        return registry.algorithm(self.algo).label(self)
+        """The method label in paths and tables: ``rcpo``, ``fixed-0.1``, ``scripted-gap``, ``rcpo-margin0.7``.
+
+        An algorithm's own label (`baselines.multipliers.Algorithm.label`), then ``-<variant>`` when named.
+        """
+        base = registry.algorithm(self.algo).label(self)
+        return f"{base}-{self.variant}" if self.variant else base
 
     def semantic(self) -> dict[str, Any]:
         """The config that defines the run's outcome, with types normalised (what the hash covers)."""
         d = dataclasses.asdict(self)
+        del d["variant"]  # a name for tables and paths, not an input of the run
         d["learner_params"] = dict(sorted(d["learner_params"].items()))
         algorithm = registry.algorithm(self.algo)
         if not algorithm.trains:  # nothing is trained: only the task, the seed and the evaluation matter
@@ -300,6 +312,17 @@ def _validate(cfg: RunConfig, algorithm, learner_cls, where) -> None:
     for ok, key, value, why in checks:
         if not ok:
             raise ConfigError(f"{where(key)}: {key}={value!r} {why}")
+    if cfg.variant and not algorithm.learned:
+        learners_ = ", ".join(n for n in registry.ALGORITHMS if registry.algorithm(n).learned)
+        raise ConfigError(
+            f"{where('variant')}: variant={cfg.variant!r} names a second setting of a learned multiplier rule "
+            f"({learners_}), not of {cfg.algo!r}"
+        )
+    if cfg.variant and not VARIANT.fullmatch(cfg.variant):
+        raise ConfigError(
+            f"{where('variant')}: variant={cfg.variant!r} must be letters, digits, '.' and '_' (it ends the label and "
+            "names a folder), e.g. 'margin0.7'"
+        )
     if cfg.penalty_shape not in PENALTY_SHAPES:
         allowed = ", ".join(PENALTY_SHAPES)
         raise ConfigError(f"{where('penalty_shape')}: penalty_shape={cfg.penalty_shape!r} must be one of {allowed}")

@@ -22,7 +22,15 @@ A suite names tasks, algorithms with their sweep values, seeds, a budget and sha
     [algorithms.unconstrained]
 
 ``[[algorithms.fixed]]`` (an array of tables) gives one algorithm several tables, each swept on its own (e.g. the
-paper's penalties with one shape and a few with another) instead of the product of all lists.
+paper's penalties with one shape and a few with another) instead of the product of all lists. A table may name its
+own ``seeds`` over the suite's, and a ``variant`` to be its own row (a follow-up setting, on fresh seeds)::
+
+    [[algorithms.rcpo]]          # the setting chosen first, on the suite's seeds
+
+    [[algorithms.rcpo]]          # a follow-up setting chosen later on held-out seeds: label rcpo-margin0.7
+    variant = "margin0.7"
+    limit_margin = 0.7
+    seeds = [5, 6, 7, 8, 9]
 
 Every run is checked with `benchmark.config.resolve` while the suite is read, so an unknown task or key, or a value
 of the wrong type, is refused before any run starts, with the file, the key and the reason.
@@ -120,13 +128,15 @@ def load_suite(path: Path | str) -> Suite:
         for algo, where, params in entries:
             if not isinstance(params, dict):
                 raise ConfigError(f"{where} must be a table")
+            own_seeds = _seeds(params["seeds"], f"{where}") if "seeds" in params else seeds
+            params = {k: v for k, v in params.items() if k != "seeds"}
             swept = {k: v for k, v in params.items() if isinstance(v, list)}
             for key, values in swept.items():
                 if not values:
                     raise ConfigError(f"{where}.{key} is an empty list")
             fixed = {k: v for k, v in params.items() if k not in swept}
             for combo in itertools.product(*swept.values()):
-                for seed in seeds:
+                for seed in own_seeds:
                     overrides = {
                         **settings,
                         **task_settings.get(task, {}),
@@ -139,7 +149,7 @@ def load_suite(path: Path | str) -> Suite:
                         **{k: f"{path}: settings" for k in settings},
                         **{k: f"{path}: task_settings.{task!r}" for k in task_settings.get(task, {})},
                         **{k: f"{path}: {k}" for k in budget},
-                        "seed": f"{path}: seeds",
+                        "seed": f"{where}: seeds" if own_seeds is not seeds else f"{path}: seeds",
                         **{k: where for k in params},
                     }
                     cfg = resolve(task, algo, overrides, source=where, origins=origins)

@@ -233,3 +233,42 @@ def test_claim_6_merges_shapes_only_where_each_task_has_one():
     both = pd.concat([a, b, with_task(b, "Toy-A-v0")], ignore_index=True)
     assert claims.merge_shapes(both)[1] is False
     assert claims.merge_shapes(a)[1] is False  # nothing to merge
+
+
+# ------------------------------------------------------------------------------------------------- RCPO variants
+
+
+def test_a_named_variant_of_rcpo_gets_claims_of_its_own():
+    # rcpo-margin0.7 on fresh seeds: feasible where rcpo straddles α, with a lower return (≈ 9 vs ≈ 10).
+    s = _with_references([0.05, 0.15, 0.1, 0.05, 0.08], [3.0, 3.1, 2.9, 3.0, 3.0])
+    variant = table(summary_rows("rcpo-margin0.7", 0.1, [9.0, 9.2, 8.8, 9.1, 8.9], [0.03] * 5))
+    s = pd.concat([s, variant], ignore_index=True)
+    assert claims.rcpo_labels(s) == ["rcpo", "rcpo-margin0.7"]
+    assert claims.feasible_at_every_limit(s).verdict is None
+    own = claims.feasible_at_every_limit(s, "rcpo-margin0.7")
+    assert own.verdict is True and own.statement == "RCPO (rcpo-margin0.7) ends at a feasible solution"
+    beats = claims.beats_reference_policies(s, label="rcpo-margin0.7")
+    assert beats.verdict is True and any("RCPO − scripted-slower +6 [" in d for d in beats.details)  # 9.0 − 3.0
+    lines = claims.check(s)
+    statements = [line.split("*")[1] for line in lines if line[:1].isdigit()]
+    assert statements == [
+        "RCPO ends at a feasible solution",
+        "RCPO (rcpo-margin0.7) ends at a feasible solution",
+        "Where RCPO ends feasible, it returns more than every reference policy",
+        "Where RCPO (rcpo-margin0.7) ends feasible, it returns more than every reference policy",
+    ]
+
+
+def test_variant_claims_across_tasks_name_the_variant():
+    s = robots_summary()
+    v = s[s["label"] == "rcpo"].assign(label="rcpo-x", final_constraint=0.2, config_hash=lambda f: f.config_hash + "x")
+    lines = claims.check(pd.concat([s, v], ignore_index=True))
+    stochastic = lines[lines.index(claims.STOCHASTIC.heading) : lines.index(claims.MEAN_ACTION.heading)]
+    numbered = [(line.split(".")[0], line.split("*")[1]) for line in stochastic if line[:1].isdigit()]
+    assert numbered == [
+        ("5", "RCPO, with one setting, ends feasible on every task"),
+        ("5", "RCPO (rcpo-x), with one setting, ends feasible on every task"),
+        ("6", "No single fixed penalty fits every task"),
+        ("7", "RCPO's return against the best feasible fixed penalty of each task"),
+        ("7", "RCPO (rcpo-x)'s return against the best feasible fixed penalty of each task"),
+    ]

@@ -7,6 +7,7 @@ import sys
 import pandas as pd
 import pytest
 
+from baselines.registry import learned
 from benchmark.config import ConfigError, parse_sets, resolve
 
 TASK = "GridWorld-MarsRover-v0"
@@ -66,6 +67,21 @@ def test_config_merge_and_hash():
         resolve("Hopper-Torque-v0", "rcpo", {"learner": "a2c"})
     with pytest.raises(ConfigError, match=r"algorithm .lagrange. needs a learner with a trajectory penalty \(a2c\)"):
         resolve("Hopper-Torque-v0", "lagrange", {})
+
+
+def test_a_variant_names_a_row_but_not_the_run():
+    plain = resolve(TASK, "rcpo", {"seed": 1})
+    named = resolve(TASK, "rcpo", {"seed": 1, "variant": "margin0.7"})
+    assert (plain.label, named.label) == ("rcpo", "rcpo-margin0.7")
+    assert named.config_hash == plain.config_hash, "a name is not an input of the run"
+    assert "variant" not in named.semantic()
+    assert [learned(lab) for lab in ("rcpo-margin0.7", "rcpo", "pid", "fixed-10", "do-nothing", "scripted-gap")] == [
+        True, True, True, False, False, False
+    ]  # fmt: skip
+    with pytest.raises(ConfigError, match=r"variant='a/b' must be letters, digits"):
+        resolve(TASK, "rcpo", {"variant": "a/b"})
+    with pytest.raises(ConfigError, match=r"variant='x' names a second setting of a learned multiplier rule"):
+        resolve(TASK, "fixed", {"penalty": 1.0, "variant": "x"})
 
 
 @pytest.mark.e2e

@@ -298,6 +298,20 @@ def test_an_algorithm_may_have_several_tables(tmp_path):
         load_suite(path)
 
 
+def test_a_table_may_name_its_own_seeds_and_a_variant(tmp_path):
+    path = tmp_path / "variant.toml"
+    path.write_text(
+        'name = "v"\ntasks = ["GridWorld-MarsRover-v0"]\nseeds = 2\n[[algorithms.rcpo]]\n'
+        '[[algorithms.rcpo]]\nvariant = "margin0.7"\nlimit_margin = 0.7\nseeds = [5, 6, 7]\n'
+    )
+    runs = load_suite(path).runs
+    assert [(c.label, c.seed) for c in runs] == [("rcpo", 0), ("rcpo", 1)] + [("rcpo-margin0.7", s) for s in (5, 6, 7)]
+    assert {c.limit_margin for c in runs if c.variant} == {0.7}
+    path.write_text('name = "v"\ntasks = ["GridWorld-MarsRover-v0"]\n[[algorithms.rcpo]]\nseeds = [-1, "x"]\n')
+    with pytest.raises(ConfigError, match=r"algorithms\.rcpo\[0\]: seeds=\[-1, 'x'\] must be"):
+        load_suite(path)
+
+
 def test_highway_tuning_runs_are_held_out():
     """Highway tuning on one task with seeds never reported; no reported or committed run shares a config hash."""
     tune = load_suite(SUITES[0].parent / "highway-tune.toml")
@@ -325,8 +339,13 @@ def test_the_highway_suite_is_the_issue_protocol():
     assert {c.algo for c in suite.runs} == {"rcpo", "fixed", "unconstrained", "scripted"}
     assert {c.label for c in suite.runs if c.algo == "scripted"} == {"scripted-slower", "scripted-gap"}
     trained = [c for c in suite.runs if c.algo != "scripted"]
-    settings = {(c.steps, c.multiplier_lr, c.limit_margin, tuple(sorted(c.learner_params.items()))) for c in trained}
+    settings = {(c.steps, c.multiplier_lr, tuple(sorted(c.learner_params.items()))) for c in trained}
     assert len(settings) == 1, "the same DQN and RCPO settings on both tasks"
+    assert {c.limit_margin for c in trained if c.label == "rcpo"} == {0.5}
+    # The follow-up RCPO setting differs from the first in its margin only, on seeds no other run uses.
+    follow = [c for c in suite.runs if c.variant]
+    assert {c.label for c in follow} == {"rcpo-margin0.7"} and {c.limit_margin for c in follow} == {0.7}
+    assert not {c.seed for c in follow} & {c.seed for c in suite.runs if not c.variant}
     assert len({c.eval_episodes for c in suite.runs}) == 1, "the references are scored on as many episodes"
     # Each task's penalty is its constraint's Lagrangian (a mean constraint's is r − λ·(c − α)).
     shapes = {(c.task, c.penalty_shape) for c in trained}

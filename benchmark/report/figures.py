@@ -44,6 +44,8 @@ def _style(label: str, fixed_labels: list[str]):
     }
     if label in named:
         return named[label]
+    if learned(label):  # a named variant of a learned rule (rcpo-margin0.7): its own colour, stable across reports
+        return (["tab:cyan", "tab:purple", "tab:brown", "tab:olive"][zlib.crc32(label.encode()) % 4], 1.8, "p")
     if label.startswith("scripted-"):  # reference drivers: grey, a marker per policy name (stable across reports)
         return ("0.35", 1.2, "v^<>p"[zlib.crc32(label.encode()) % 5])
     cmap = matplotlib.colormaps["viridis"]
