@@ -198,6 +198,8 @@ def test_methods_below_the_do_nothing_policy_are_marked(tmp_path):
     text = markdown_tables(Result())
     rcpo_line = next(line for line in text.splitlines() if line.startswith("| rcpo"))
     assert BELOW_DO_NOTHING in rcpo_line and "training did worse than doing nothing" in text
+    Result.summary = group[group["label"] != "rcpo"]  # nothing below doing nothing: no legend for ↓
+    assert "training did worse than doing nothing" not in markdown_tables(Result())
 
 
 def test_curves_figure_adds_episode_lengths_when_the_curves_have_them(toy_dir, tmp_path):

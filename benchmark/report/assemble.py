@@ -30,7 +30,7 @@ def protocol(result: ResultSet) -> list[str]:
     lines = [
         f"- Runs: {len(unique_runs)} ({', '.join(f'{n} {lab}' for lab, n in _counts(unique_runs))}); seeds "
         f"{_span(seeds)}; budget {', '.join(f'{b:,}' for b in budgets)} env steps per run"
-        + (" (the untrained reference policies: none)." if (s["env_steps"] == 0).any() else "."),
+        + (" (the untrained reference policies: no training)." if (s["env_steps"] == 0).any() else "."),
         f"- Final values: the final policy in the mode it was trained in (stochastic; greedy in Q for DQN, which "
         f"trains ε-greedy) on {', '.join(str(e) for e in episodes)} fresh evaluation "
         "episodes seeded apart from training, one episode per env copy (return and constraint, MC)."

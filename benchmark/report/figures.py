@@ -108,11 +108,15 @@ def _curves_figure(plt, task, limits, c, fixed, result, logscale, out) -> list[P
                 axes[i, j].plot(x, mean, color=color, lw=lw, label=f"{label} ({n} seeds)")
                 axes[i, j].fill_between(x, low, high, color=color, alpha=0.15, lw=0)
         axes[1, j].axhline(a, color="k", ls="--", lw=1, label=f"limit α = {a:g}")
-        # Early exploration (returns of -2 and below) would squash the rest: scale to the last 80% of training.
-        late = ca[(ca["metric"] == "ep_return") & (ca["env_steps"] >= 0.2 * ca["env_steps"].max())]
-        means = late.groupby(["label", "env_steps"])["value"].mean()
-        if means.notna().any():
-            low, high = float(means.min()), float(means.max())
+        # Early exploration (the grid world's returns of -100 against -2 later) would squash the rest: the axis shows
+        # the last 80% of training and reaches down into the early part by at most that part's own span, so a curve
+        # that rises steadily from 0 (the robots) is shown whole.
+        returns = ca[ca["metric"] == "ep_return"]
+        means = returns.groupby(["label", "env_steps"])["value"].mean()
+        late = means[means.index.get_level_values("env_steps") >= 0.2 * ca["env_steps"].max()]
+        if late.notna().any():
+            low, high = float(late.min()), float(late.max())
+            low = max(float(means.min()), low - (high - low))
             pad = 0.1 * (high - low) or 0.1 * abs(high) or 0.1
             axes[0, j].set_ylim(low - pad, high + pad)
         if logscale:

@@ -80,7 +80,8 @@ def markdown_tables(result: ResultSet) -> str:
             out += [line, ""]
         header = _header(tabular, has_deterministic(g))
         out += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-        for r in method_rows(g):
+        rows = method_rows(g)
+        for r in rows:
             cells = _cells(r, tabular)
             if r.best:
                 cells[0] = f"**{cells[0]}** (best feasible)"
@@ -88,7 +89,9 @@ def markdown_tables(result: ResultSet) -> str:
         out.append("")
         if _few_seeds(g):
             out += [FEW_SEEDS_NOTE, ""]
-        if DO_NOTHING in set(g["label"]):
+        if any(  # the legend of ↓ only where some row carries it
+            r.below_do_nothing or r.det_below_do_nothing for r in rows
+        ):
             out += [DO_NOTHING_NOTE, ""]
     return "\n".join(out)
 
