@@ -17,7 +17,8 @@ Across tasks that share fixed penalties (the robotics experiment, Section 5.2), 
 7. `against_best_fixed_penalty`: RCPO's return against each task's best feasible fixed penalty (a comparison, no
    verdict).
 8. `beats_reference_policies`: where RCPO ends feasible, its return is above every untrained reference policy
-   (``do-nothing``, ``scripted-<policy>``) in the result set; not a claim of the paper, the sceptic's floor.
+   (``do-nothing``, ``scripted-<policy>``) of the result set that is feasible there; not a claim of the paper, the
+   sceptic's floor.
 
 A named variant of RCPO (``rcpo-<variant>``, a second setting in the same result set: `rcpo_labels`) gets claims 1,
 5, 7 and 8 of its own, after RCPO's, each naming it; claims 2-3 compare ``rcpo`` itself with Lagrange.
@@ -424,25 +425,29 @@ def reference_labels(s: pd.DataFrame) -> list[str]:
 
 
 def beats_reference_policies(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, label: str = "rcpo") -> Claim:
-    """Claim 8: where RCPO (``label``) ends feasible (✓), its return is above every untrained reference (Welch, Holm).
+    """Claim 8: where RCPO (``label``) ends feasible (✓), its return is above every feasible untrained reference.
 
     The sceptic's question of a constrained method: a policy that is trivially feasible (doing nothing, always
-    slowing down) sets the floor a constrained learner must clear. Supported when every difference RCPO − reference
-    at a ✓ (task, limit) is positive and significant after Holm; not supported when one is significantly negative;
-    else inconclusive. Where RCPO is not ✓ the comparison is shown but does not count.
+    slowing down) sets the floor a constrained learner must clear. So a comparison counts where both RCPO and the
+    reference are ✓ there; one with RCPO or the reference not ✓ (the gap-keeper crashes in a quarter of its
+    episodes: more return bought with infeasibility sets no floor) is shown but does not count. Welch per
+    comparison, Holm-adjusted over all shown. Supported when every counted difference RCPO − reference is positive
+    and significant; not supported when one is significantly negative; else inconclusive.
     """
     references = reference_labels(s)
     cells = []
     for task, a, g in groups(s):
-        labels = set(g["label"])
-        if label not in labels:
+        rows = {r.label: r for r in method_rows(g)}
+        if label not in rows:
             continue
-        rc = next(r for r in method_rows(g) if r.label == label)
-        counts = getattr(rc, protocol.mark) == "feasible"
         rcol = protocol.return_column(g)
-        for ref in (r for r in references if r in labels):
+        rc_mark = getattr(rows[label], protocol.mark)
+        for ref in (r for r in references if r in rows):
+            ref_mark = getattr(rows[ref], protocol.mark) or rows[ref].mark  # scripted drivers have no mean action
+            counts = rc_mark == ref_mark == "feasible"
             d = stats.mean_difference(_seeds(g, ref, rcol), _seeds(g, label, rcol))
-            where = f"{task} (α = {a:g}, RCPO {MARKS[getattr(rc, protocol.mark)]}{'' if counts else ', not counted'})"
+            marks = f"RCPO {MARKS[rc_mark]}, {ref} {MARKS[ref_mark]}" + ("" if counts else ", not counted")
+            where = f"{task} (α = {a:g}, {marks})"
             cells.append((f"{where}: RCPO − {ref} ", d, counts))
     adjusted = stats.holm([d.p_value for _, d, _ in cells]) if cells else []
     verdicts = []
@@ -452,8 +457,9 @@ def beats_reference_policies(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, l
             verdicts.append(True if significant and d.interval.estimate > 0 else False if significant else None)
     return Claim(
         8,
-        f"Where {_name(label)} ends feasible, it returns more than every reference policy",
-        f"reference policies: {', '.join(references)}, evaluated the same way, untrained; difference = RCPO − it",
+        f"Where {_name(label)} ends feasible, it returns more than every feasible reference policy",
+        f"reference policies: {', '.join(references)}, evaluated the same way, untrained; a comparison counts where "
+        "both are ✓; difference = RCPO − it",
         _all(verdicts) if verdicts else None,
         [text + _diff(d, float(p)) for (text, d, _), p in zip(cells, adjusted, strict=True)] or ["no comparison"],
         tests=len(cells),

@@ -215,6 +215,12 @@ def test_beats_reference_policies():
     # Where RCPO is infeasible the comparison is shown but does not count.
     infeasible = claims.beats_reference_policies(_with_references([0.5] * 5, [12.0, 12.1, 11.9, 12.0, 12.0]))
     assert infeasible.verdict is None and all("not counted" in d for d in infeasible.details)
+    # An infeasible reference that returns more (a driver that crashes often) sets no floor: shown, not counted.
+    reckless = _with_references([0.05] * 5, [12.0, 12.1, 11.9, 12.0, 12.0])
+    reckless.loc[reckless["label"] == "scripted-slower", "final_constraint"] = 0.3
+    claim = claims.beats_reference_policies(reckless)
+    assert claim.verdict is True and claim.tests == 2
+    assert any("scripted-slower ✗, not counted): RCPO − scripted-slower -2" in d for d in claim.details)
 
 
 def test_check_adds_claim_8_only_with_reference_policies():
@@ -254,8 +260,8 @@ def test_a_named_variant_of_rcpo_gets_claims_of_its_own():
     assert statements == [
         "RCPO ends at a feasible solution",
         "RCPO (rcpo-margin0.7) ends at a feasible solution",
-        "Where RCPO ends feasible, it returns more than every reference policy",
-        "Where RCPO (rcpo-margin0.7) ends feasible, it returns more than every reference policy",
+        "Where RCPO ends feasible, it returns more than every feasible reference policy",
+        "Where RCPO (rcpo-margin0.7) ends feasible, it returns more than every feasible reference policy",
     ]
 
 

@@ -275,5 +275,15 @@ def test_highway_rcpo_seeds_and_claims_come_from_the_committed_runs_and_report()
     assert f"final λ {min(lam):.2f}–{max(lam):.2f}" in README
     report = (RESULTS / "highway" / "REPORT.md").read_text()
     for phrase in ("RCPO − scripted-slower +5.677 [+4.578, +6.776]", "(p = 0.00041)", "+3.139 [+2.037, +4.241]",
-                   "(p = 0.00071)", "+0.004103 [-0.4348, +0.443]", "(p = 0.983)", "add up to 3.43 h"):  # fmt: skip
+                   "(p = 0.00071)", "+0.004103 [-0.4348, +0.443]", "(p = 0.983)", "add up to 4.23 h"):  # fmt: skip
         assert phrase in report, phrase
+    # The follow-up RCPO row: its seeds' crash rates and final λ, its differences, as the README quotes them.
+    follow = [json.loads(p.read_text()) for p in (RESULTS / "highway" / "runs" / "Highway-Collision-v1" /
+                                                  "rcpo-margin0.7").glob("*/manifest.json")]  # fmt: skip
+    by_seed = sorted((m["seed"], m["summary"]["eval_constraint"]) for m in follow)
+    assert f"(seeds 5–9: {', '.join(f'{c:g}' for _, c in by_seed)})" in README
+    lam = [m["summary"]["final_multiplier"] for m in follow]
+    assert f"final λ {min(lam):.2f}–{max(lam):.2f} on Collision" in README
+    for phrase in ("+5.256 [+4.169, +6.342]", "p = 0.000708", "+2.718 [+1.627, +3.808]", "p = 0.00148",
+                   "-0.4425 [-1.226, +0.3414]", "p = 0.214"):  # fmt: skip
+        assert phrase in report and phrase in README, phrase
