@@ -21,6 +21,11 @@ A suite names tasks, algorithms with their sweep values, seeds, a budget and sha
 
     [algorithms.unconstrained]
 
+    tuning = ["results/gridworld-tune/runs"]   # optional: the committed runs its settings were chosen with
+
+``tuning`` names folders (relative to the repository) of the tuning runs behind the suite's settings; the report
+lists their tasks and seeds and checks that none of them shares a config hash or a seed with the suite's runs.
+
 ``[[algorithms.fixed]]`` (an array of tables) gives one algorithm several tables, each swept on its own (e.g. the
 paper's penalties with one shape and a few with another) instead of the product of all lists. A table may name its
 own ``seeds`` over the suite's, and a ``variant`` to be its own row (a follow-up setting, on fresh seeds)::
@@ -48,7 +53,7 @@ import tasks
 from baselines.registry import ALGORITHMS
 from benchmark.config import ConfigError, RunConfig, resolve
 
-TOP_LEVEL = {"name", "description", "tasks", "seeds", "steps", "settings", "task_settings", "algorithms"}
+TOP_LEVEL = {"name", "description", "tasks", "seeds", "steps", "settings", "task_settings", "algorithms", "tuning"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,6 +63,7 @@ class Suite:
     name: str
     path: Path
     runs: tuple[RunConfig, ...]
+    tuning: tuple[str, ...] = ()  # folders of the tuning runs, relative to the repository
 
 
 def _seeds(value: Any, where: str) -> list[int]:
@@ -115,6 +121,9 @@ def load_suite(path: Path | str) -> Suite:
         if algo not in ALGORITHMS:
             raise ConfigError(f"{path}: algorithms.{algo}: unknown algorithm (known: {', '.join(ALGORITHMS)})")
     budget = {"steps": data["steps"]} if "steps" in data else {}
+    tuning = data.get("tuning", [])
+    if not (isinstance(tuning, list) and all(isinstance(t, str) and t for t in tuning)):
+        raise ConfigError(f"{path}: tuning={tuning!r} must be a list of folders (relative to the repository)")
 
     runs: list[RunConfig] = []
     seen: set[str] = set()
@@ -156,4 +165,4 @@ def load_suite(path: Path | str) -> Suite:
                     if cfg.config_hash not in seen:
                         seen.add(cfg.config_hash)
                         runs.append(cfg)
-    return Suite(name=str(data.get("name", path.stem)), path=path, runs=tuple(runs))
+    return Suite(name=str(data.get("name", path.stem)), path=path, runs=tuple(runs), tuning=tuple(tuning))

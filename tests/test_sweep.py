@@ -350,3 +350,28 @@ def test_the_highway_suite_is_the_issue_protocol():
     # Each task's penalty is its constraint's Lagrangian (a mean constraint's is r − λ·(c − α)).
     shapes = {(c.task, c.penalty_shape) for c in trained}
     assert shapes == {("Highway-Collision-v1", "classic"), ("Highway-Speed-v1", "lagrangian")}
+
+
+def test_the_report_lists_the_tuning_runs_and_their_overlap_with_the_suite(tmp_path):
+    """`tuning` in a suite: the report's record of the tuning runs, and an overlap is counted, not hidden."""
+    from benchmark.report.load import tuning_record
+
+    suites = SUITES[0].parent
+    reported = load_suite(suites / "highway.toml")
+    assert reported.tuning == ("results/highway-tune/runs",)
+    record = tuning_record("results/highway-tune/runs", reported.runs)
+    assert (
+        set(record["tasks"]) == {"Highway-Collision-v1"}
+        and min(record["tasks"]["Highway-Collision-v1"]["seeds"]) >= 100
+    )
+    assert record["shared_hashes"] == record["shared_seeds"] == 0
+    # Reporting the tuning suite's own runs would be in-sample: every one of them is counted.
+    tuned = load_suite(suites / "highway-tune.toml").runs
+    overlap = tuning_record("results/highway-tune/runs", tuned)
+    assert overlap["shared_hashes"] >= len(tuned) and overlap["shared_seeds"] == overlap["runs"]
+    path = tmp_path / "t.toml"
+    path.write_text('tasks = ["GridWorld-MarsRover-v0"]\ntuning = "runs"\n[algorithms.rcpo]\n')
+    with pytest.raises(ConfigError, match=r"tuning='runs' must be a list of folders"):
+        load_suite(path)
+    with pytest.raises(FileNotFoundError, match="tuning folder nowhere/runs"):
+        tuning_record("nowhere/runs", tuned)

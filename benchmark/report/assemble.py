@@ -64,6 +64,19 @@ def protocol(result: ResultSet) -> list[str]:
             f"- Suite `{p['suite']}`: {p['runs']} of its {p['suite_runs']} runs complete"
             + ("." if p["runs"] == p["suite_runs"] else " (the report covers the complete ones only).")
         )
+    for t in p.get("tuning", []):
+        per_task = "; ".join(
+            f"{task} {v['runs']} run{'s' if v['runs'] > 1 else ''} (seed{'s' if len(v['seeds']) > 1 else ''} "
+            f"{_span(v['seeds'])})"
+            for task, v in t["tasks"].items()
+        )
+        shared = (
+            "none shares a config hash or a (task, seed) with this suite's runs"
+            if not (t["shared_hashes"] or t["shared_seeds"])
+            else f"{t['shared_hashes']} share a config hash and {t['shared_seeds']} a (task, seed) with this "
+            "suite's runs: those results are in-sample"
+        )
+        lines.append(f"- Tuning runs (the settings' record, `{t['folder']}`, {t['runs']} runs): {per_task}; {shared}.")
     if p.get("runs"):
         lines.append(
             f"- Provenance: commit {', '.join(p['commits'])}; {', '.join(p['platforms'])}; Python "

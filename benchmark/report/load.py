@@ -127,6 +127,8 @@ def load(source: Path, frontier_points: int = FRONTIER_POINTS, suite: Path | Non
     prov = provenance(runs, hashes)
     if suite is not None:
         prov.update(suite=parsed.name, suite_runs=len(parsed.runs), suite_file=_suite_name(Path(suite)))
+        if parsed.tuning:
+            prov["tuning"] = [tuning_record(folder, parsed.runs) for folder in parsed.tuning]
     if prior.get("title"):
         prov["title"] = prior["title"]
     if left_out:
@@ -135,6 +137,37 @@ def load(source: Path, frontier_points: int = FRONTIER_POINTS, suite: Path | Non
 
 
 _ROOT = Path(__file__).resolve().parents[2]  # the repository, where suite files live under benchmark/suites/
+
+
+def tuning_record(folder: str, runs) -> dict:
+    """What a suite's tuning runs (complete run folders under ``folder``, relative to the repository) cover.
+
+    Per task, the number of runs and their seeds; and how many of them share a config hash, or a (task, seed), with
+    the suite's ``runs`` (both should be 0: tuning on seeds that are never reported).
+
+    Raises:
+        FileNotFoundError: if the folder does not exist or holds no complete run.
+    """
+    from benchmark.store import scan
+
+    path = _suite_path(folder)
+    manifests = [st.manifest for st in scan(path) if st.manifest and st.manifest.get("status") == "complete"]
+    if not manifests:
+        raise FileNotFoundError(f"tuning folder {folder} ({path}) holds no complete run")
+    tasks: dict[str, dict] = {}
+    for m in manifests:
+        t = tasks.setdefault(m["task"], {"runs": 0, "seeds": set()})
+        t["runs"] += 1
+        t["seeds"].add(int(m["seed"]))
+    reported_hashes = {cfg.config_hash for cfg in runs}
+    reported_seeds = {(cfg.task, cfg.seed) for cfg in runs}
+    return {
+        "folder": folder,
+        "runs": len(manifests),
+        "tasks": {k: {"runs": v["runs"], "seeds": sorted(v["seeds"])} for k, v in sorted(tasks.items())},
+        "shared_hashes": sum(m["config_hash"] in reported_hashes for m in manifests),
+        "shared_seeds": sum((m["task"], int(m["seed"])) in reported_seeds for m in manifests),
+    }
 
 
 def _suite_name(path: Path) -> str:
