@@ -69,7 +69,9 @@ NOTE = (
     "The paper's numbers are online performance (during training) on gym v2 robots with a control cost in the "
     "reward, without intervals or seed counts; ours are the final policy's evaluation episodes on v5 robots "
     "without a control cost (the same gait scores a little higher), mean over n seeds [95% Student-t interval]. "
-    "Torque is the average fraction of the maximum torque, in %; the limit is 25%."
+    "Torque is the average fraction of the maximum torque, in %; the limit is 25%. The paper's control cost already "
+    "charges its λ = 0 policies for torque and ours charge nothing, so our unconstrained torque is higher by "
+    "construction: the constraint has more to remove here, and the λ = 0 torque cells are not a like-for-like pair."
 )
 
 
