@@ -6,6 +6,7 @@ A suite names tasks, algorithms with their sweep values, seeds, a budget and sha
     tasks = ["GridWorld-MarsRover-v0"]
     seeds = [0, 1, 2]            # or a count: seeds = 3
     steps = 20_000               # the budget of every run (optional: the task's default)
+    tuning = ["results/highway-tune/runs"]     # optional (as in highway.toml): the runs its settings came from
 
     [settings]                   # RunConfig / learner keys for every run (e.g. the evaluation protocol)
     eval_episodes = 200
@@ -20,8 +21,6 @@ A suite names tasks, algorithms with their sweep values, seeds, a budget and sha
     penalty = [0.03, 0.3, 3.0]
 
     [algorithms.unconstrained]
-
-    tuning = ["results/gridworld-tune/runs"]   # optional: the committed runs its settings were chosen with
 
 ``tuning`` names folders (relative to the repository) of the tuning runs behind the suite's settings; the report
 lists their tasks and seeds and checks that none of them shares a config hash or a seed with the suite's runs.
