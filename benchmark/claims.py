@@ -481,7 +481,7 @@ def check(summary: pd.DataFrame) -> list[str]:
     for task in names:
         t = summary[summary["task"] == task]
         found = [feasible_at_every_limit(t, lab) for lab in rcpo_labels(t) if _everywhere(t, lab)]
-        if "lagrange" in set(t["label"]):
+        if {"rcpo", "lagrange"} <= set(t["label"]):
             found += [faster_than_lagrange(t), lower_variance_than_lagrange(t)]
         if any(lab.startswith("fixed-") for lab in t["label"]) and t["limit"].nunique() > 1:
             found.append(no_fixed_penalty_fits(t, by="limit"))
