@@ -375,3 +375,17 @@ def test_the_report_lists_the_tuning_runs_and_their_overlap_with_the_suite(tmp_p
         load_suite(path)
     with pytest.raises(FileNotFoundError, match="tuning folder nowhere/runs"):
         tuning_record("nowhere/runs", tuned)
+
+
+@pytest.mark.parametrize("name", ["mujoco", "highway"])
+def test_committed_run_folders_resume_their_suite(name):
+    """Every committed run folder of a reproduction is a complete, undamaged run of its suite, so a fresh clone's
+    `make reproduce-<name>` skips exactly those and runs the rest."""
+    from benchmark.store import MANIFEST
+
+    suite = load_suite(SUITES[0].parent / f"{name}.toml")
+    runs = ROOT / "results" / name / "runs"
+    committed = list(runs.rglob(MANIFEST))
+    p = plan(suite, runs)
+    assert p.complete == len(committed) and not p.failed
+    assert len(p.todo) == len(suite.runs) - len(committed)
