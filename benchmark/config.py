@@ -313,10 +313,10 @@ def _validate(cfg: RunConfig, algorithm, learner_cls, where) -> None:
         if not ok:
             raise ConfigError(f"{where(key)}: {key}={value!r} {why}")
     if cfg.variant and not algorithm.learned:
-        learners_ = ", ".join(n for n in registry.ALGORITHMS if registry.algorithm(n).learned)
+        rules = ", ".join(n for n in registry.ALGORITHMS if registry.algorithm(n).learned)
         raise ConfigError(
             f"{where('variant')}: variant={cfg.variant!r} names a second setting of a learned multiplier rule "
-            f"({learners_}), not of {cfg.algo!r}"
+            f"({rules}), not of {cfg.algo!r}"
         )
     if cfg.variant and not VARIANT.fullmatch(cfg.variant):
         raise ConfigError(

@@ -136,7 +136,8 @@ def load_suite(path: Path | str) -> Suite:
         for algo, where, params in entries:
             if not isinstance(params, dict):
                 raise ConfigError(f"{where} must be a table")
-            own_seeds = _seeds(params["seeds"], f"{where}") if "seeds" in params else seeds
+            own_seeds = _seeds(params["seeds"], where) if "seeds" in params else seeds
+            seed_origin = f"{where}: seeds" if "seeds" in params else f"{path}: seeds"
             params = {k: v for k, v in params.items() if k != "seeds"}
             swept = {k: v for k, v in params.items() if isinstance(v, list)}
             for key, values in swept.items():
@@ -157,7 +158,7 @@ def load_suite(path: Path | str) -> Suite:
                         **{k: f"{path}: settings" for k in settings},
                         **{k: f"{path}: task_settings.{task!r}" for k in task_settings.get(task, {})},
                         **{k: f"{path}: {k}" for k in budget},
-                        "seed": f"{where}: seeds" if own_seeds is not seeds else f"{path}: seeds",
+                        "seed": seed_origin,
                         **{k: where for k in params},
                     }
                     cfg = resolve(task, algo, overrides, source=where, origins=origins)

@@ -112,7 +112,7 @@ def load(source: Path, frontier_points: int = FRONTIER_POINTS, suite: Path | Non
     # A folder that holds runs and an earlier report (results/highway) is rebuilt with that report's suite and title.
     prior = aggregate.read_provenance(source) if source.is_dir() else {}
     if suite is None and prior.get("suite_file"):
-        suite = _suite_path(prior["suite_file"])
+        suite = _repo_path(prior["suite_file"])
     hashes, expected = None, None
     if suite is not None:
         from benchmark.store import run_dir
@@ -150,7 +150,7 @@ def tuning_record(folder: str, runs) -> dict:
     """
     from benchmark.store import scan
 
-    path = _suite_path(folder)
+    path = _repo_path(folder)
     manifests = [st.manifest for st in scan(path) if st.manifest and st.manifest.get("status") == "complete"]
     if not manifests:
         raise FileNotFoundError(f"tuning folder {folder} ({path}) holds no complete run")
@@ -178,7 +178,7 @@ def _suite_name(path: Path) -> str:
         return str(path)
 
 
-def _suite_path(recorded: str) -> Path:
-    """A recorded suite file: relative to the repository if so recorded (any working directory), else as is."""
+def _repo_path(recorded: str) -> Path:
+    """A recorded path (a suite file, a tuning folder), relative to the repository unless absolute."""
     path = Path(recorded)
     return path if path.is_absolute() else _ROOT / path

@@ -89,9 +89,8 @@ def markdown_tables(result: ResultSet) -> str:
         out.append("")
         if _few_seeds(g):
             out += [FEW_SEEDS_NOTE, ""]
-        if any(  # the legend of ↓ only where some row carries it
-            r.below_do_nothing or r.det_below_do_nothing for r in rows
-        ):
+        # The legend of ↓ only where some row carries it.
+        if any(r.below_do_nothing or r.det_below_do_nothing for r in rows):
             out += [DO_NOTHING_NOTE, ""]
     return "\n".join(out)
 
