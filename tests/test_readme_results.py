@@ -262,6 +262,9 @@ def test_robot_wall_times_are_those_of_the_committed_runs():
         if m["status"] == "complete":
             walls.setdefault(path.parts[-4].split("-")[0], []).append(m["wall_s"])
     assert quoted == {robot: (round(min(w)), round(max(w))) for robot, w in walls.items()}
+    # The estimate for the other 50 runs per robot: each at its robot's mean unconstrained wall time.
+    hours = sum(50 * sum(w) / len(w) for w in walls.values()) / 3600
+    assert f"about {round(hours)} hours of one core (50 runs" in README, hours
 
 
 def test_highway_rcpo_seeds_and_claims_come_from_the_committed_runs_and_report():
