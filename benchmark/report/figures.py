@@ -131,7 +131,8 @@ def _curves_figure(plt, task, limits, c, fixed, result, logscale, out) -> list[P
             axes[i, j].set_ylabel(name)
             axes[i, j].grid(alpha=0.3)
         axes[1, j].legend(fontsize=6, ncol=2, loc="best")
-        axes[2, j].legend(fontsize=7)
+        if axes[2, j].get_legend_handles_labels()[0]:  # no learned multiplier (a partial suite): no empty box
+            axes[2, j].legend(fontsize=7)
     fig.suptitle("Mean over seeds with 95% Student-t band (n seeds in the legend)", fontsize=9)
     fig.tight_layout()
     paths = _save(fig, out / f"curves-{task}")
