@@ -149,6 +149,10 @@ def test_robot_tuning_numbers_come_from_the_committed_tuning_runs():
     bullet += next(line for line in README.splitlines() if line.startswith("  and 2,086.")).split(".")[0]
     quoted = [int(n.replace(",", "")) for n in re.findall(r"\d,\d{3}", bullet)]
     assert len(quoted) == 6 and set(quoted) <= returns, quoted
+    ant = next(line for line in README.splitlines() if line.startswith("- The deviation is not why Ant misses"))
+    ant += next(line for line in README.splitlines() if line.startswith("  mini-batches gave 717"))
+    quoted = [int(n.replace(",", "")) for n in re.findall(r"\d,\d{3}|\b\d{3}\b", ant.split(" gave ")[1])]
+    assert len(quoted) == 4 and set(quoted) <= returns, quoted
     rcpo = re.search(r"RCPO ends at torque ([\d.]+)\n?≤ 0.25 with return ([\d,]+) \(mean action ([\d,]+)\)", README)
     assert rcpo and float(rcpo[1]) in torques
     assert {int(rcpo[2].replace(",", "")), int(rcpo[3].replace(",", ""))} <= returns
