@@ -153,6 +153,11 @@ def test_robot_tuning_numbers_come_from_the_committed_tuning_runs():
     ant += next(line for line in README.splitlines() if line.startswith("  mini-batches gave 717"))
     quoted = [int(n.replace(",", "")) for n in re.findall(r"\d,\d{3}|\b\d{3}\b", ant.split(" gave ")[1])]
     assert len(quoted) == 4 and set(quoted) <= returns, quoted
+    sigma = next(line for line in README.splitlines() if line.startswith("- The initial σ stays 1."))
+    sigma += next(line for line in README.splitlines() if line.startswith("  but on the tuning robot it lost"))
+    quoted = [int(n.replace(",", "")) for n in re.findall(r"\d,\d{3}|(?<![.\d])\d{3}\b", sigma.split("(seeds")[0])]
+    assert quoted[1:] == [1868, 698, 2758] and set(quoted[1:]) <= returns, quoted  # quoted[0]: "seed 100"
+    assert round(float(re.search(r"torque ([\d.]+)\)", sigma)[1]), 3) in torques
     rcpo = re.search(r"RCPO ends at torque ([\d.]+)\n?≤ 0.25 with return ([\d,]+) \(mean action ([\d,]+)\)", README)
     assert rcpo and float(rcpo[1]) in torques
     assert {int(rcpo[2].replace(",", "")), int(rcpo[3].replace(",", ""))} <= returns
