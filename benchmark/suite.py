@@ -136,8 +136,10 @@ def load_suite(path: Path | str) -> Suite:
         for algo, where, params in entries:
             if not isinstance(params, dict):
                 raise ConfigError(f"{where} must be a table")
-            own_seeds = _seeds(params["seeds"], where) if "seeds" in params else seeds
-            seed_origin = f"{where}: seeds" if "seeds" in params else f"{path}: seeds"
+            if "seeds" in params:
+                own_seeds, seed_origin = _seeds(params["seeds"], where), f"{where}: seeds"
+            else:
+                own_seeds, seed_origin = seeds, f"{path}: seeds"
             params = {k: v for k, v in params.items() if k != "seeds"}
             swept = {k: v for k, v in params.items() if isinstance(v, list)}
             for key, values in swept.items():

@@ -32,6 +32,20 @@ def readme_table(header: str) -> list[list[str]]:
     return rows
 
 
+def readme_lines(first: str, second: str) -> str:
+    """The README line starting ``first`` followed by the line starting ``second`` (a bullet and its continuation)."""
+    lines = README.splitlines()
+    return next(x for x in lines if x.startswith(first)) + next(x for x in lines if x.startswith(second))
+
+
+def quoted_ints(text: str) -> list[int]:
+    """The whole numbers of 3 or more digits ``text`` quotes ("2,576", "717"), leaving out decimals and seed names."""
+    return [
+        int(n.replace(",", ""))
+        for n in re.findall(r"(?<![.\d])(?<!seed )\d{1,3}(?:,\d{3})+|(?<![.\d])(?<!seed )\d{3}\b", text)
+    ]
+
+
 def shows(text: str, value: float) -> bool:
     """Whether ``text`` is ``value`` as printed: rounded to the decimals it shows, or to 3 significant digits."""
     t = text.replace("−", "-").rstrip("%").strip()
@@ -145,18 +159,14 @@ def test_robot_tuning_numbers_come_from_the_committed_tuning_runs():
     summaries = [m["summary"] for m in manifests if m["status"] == "complete"]  # a tuning sweep may be running
     returns = {round(s[k]) for s in summaries for k in ("eval_return", "eval_return_deterministic")}
     torques = {round(s["eval_constraint"], 3) for s in summaries}
-    bullet = next(line for line in README.splitlines() if line.startswith("- Unconstrained at 1M steps:"))
-    bullet += next(line for line in README.splitlines() if line.startswith("  and 2,086.")).split(".")[0]
-    quoted = [int(n.replace(",", "")) for n in re.findall(r"\d,\d{3}", bullet)]
+    quoted = quoted_ints(readme_lines("- Unconstrained at 1M steps:", "  and 2,086.").split("The floor")[0])
     assert len(quoted) == 6 and set(quoted) <= returns, quoted
-    ant = next(line for line in README.splitlines() if line.startswith("- The deviation is not why Ant misses"))
-    ant += next(line for line in README.splitlines() if line.startswith("  mini-batches gave 717"))
-    quoted = [int(n.replace(",", "")) for n in re.findall(r"\d,\d{3}|\b\d{3}\b", ant.split(" gave ")[1])]
+    ant = readme_lines("- The deviation is not why Ant misses", "  mini-batches gave 717")
+    quoted = quoted_ints(ant.split(" gave ")[1])
     assert len(quoted) == 4 and set(quoted) <= returns, quoted
-    sigma = next(line for line in README.splitlines() if line.startswith("- The initial σ stays 1."))
-    sigma += next(line for line in README.splitlines() if line.startswith("  but on the tuning robot it lost"))
-    quoted = [int(n.replace(",", "")) for n in re.findall(r"\d,\d{3}|(?<![.\d])\d{3}\b", sigma.split("(seeds")[0])]
-    assert quoted[1:] == [1868, 698, 2758] and set(quoted[1:]) <= returns, quoted  # quoted[0]: "seed 100"
+    sigma = readme_lines("- The initial σ stays 1.", "  but on the tuning robot it lost")
+    quoted = quoted_ints(sigma.split("(seeds")[0])
+    assert quoted == [1868, 698, 2758] and set(quoted) <= returns, quoted
     assert round(float(re.search(r"torque ([\d.]+)\)", sigma)[1]), 3) in torques
     rcpo = re.search(r"RCPO ends at torque ([\d.]+)\n?≤ 0.25 with return ([\d,]+) \(mean action ([\d,]+)\)", README)
     assert rcpo and float(rcpo[1]) in torques
