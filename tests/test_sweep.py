@@ -257,13 +257,14 @@ def test_mujoco_suites_are_the_issue_s_design():
         lagrangian = {c.penalty for c in suite.runs if c.algo == "fixed" and c.penalty_shape == "lagrangian"}
         assert len(lagrangian) >= 3, "RCPO's shaping with λ frozen: the comparison that changes one thing"
         assert {c.algo for c in suite.runs} >= {"rcpo", "fixed", "unconstrained", "do-nothing"}
-        # RCPO has one setting on every robot (chosen on Hopper only).
-        rcpo = {
-            (c.multiplier_lr, c.multiplier_init, c.limit_margin, c.penalty_shape)
-            for c in suite.runs
-            if c.algo == "rcpo"
-        }
-        assert len(rcpo) == 1
+        # Each RCPO row has one setting on every robot (chosen on Hopper only); a follow-up row runs on fresh seeds.
+        rows = {c.label for c in suite.runs if c.algo == "rcpo"}
+        for label in rows:
+            row = [c for c in suite.runs if c.label == label]
+            settings = {(c.multiplier_lr, c.multiplier_init, c.limit_margin, c.penalty_shape) for c in row}
+            assert len(settings) == 1 and {c.task for c in row} == {f"{r}-Torque-v1" for r in ROBOTS}, label
+        seeds = [{c.seed for c in suite.runs if c.label == label} for label in sorted(rows)]
+        assert all(not a & b for a, b in itertools.combinations(seeds, 2)), "a follow-up row reuses seeds"
     trained = [c for c in full.runs if c.algo != "do-nothing"]
     assert {c.steps for c in trained} == {1_000_000} and len({c.seed for c in full.runs}) >= 5
     assert max(c.steps for c in lite.runs) < 1_000_000 and len({c.seed for c in lite.runs}) < 5
@@ -271,9 +272,13 @@ def test_mujoco_suites_are_the_issue_s_design():
 
 def test_tuning_runs_are_held_out():
     """Tuning on one robot with seeds never reported: no reported run shares a config hash (or a seed) with one."""
-    tune = load_suite(SUITES[0].parent / "mujoco-tune.toml")
-    assert len({c.task for c in tune.runs}) == 1 and min(c.seed for c in tune.runs) >= 100
-    tuned = {c.config_hash for c in tune.runs}
+    tune = [
+        c
+        for name in ("mujoco-tune", "mujoco-tune-followup")
+        for c in load_suite(SUITES[0].parent / f"{name}.toml").runs
+    ]
+    assert {c.task for c in tune} == {"Hopper-Torque-v1"} and min(c.seed for c in tune) >= 100
+    tuned = {c.config_hash for c in tune}
     for name in ("mujoco", "mujoco-lite"):
         reported = load_suite(SUITES[0].parent / f"{name}.toml").runs
         assert not tuned & {c.config_hash for c in reported}
