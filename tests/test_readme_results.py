@@ -192,6 +192,34 @@ def test_pid_tuning_numbers_come_from_the_committed_tuning_runs():
         assert [int(found[i].replace(",", "")) for i in (4, 5, 6)] == [round(s["eval_return"]) for s in by_seed]
 
 
+def test_rcpo_margin_follow_up_numbers_come_from_the_committed_tuning_runs():
+    """The README's follow-up sentence quotes the margin (0.3) and margin-free RCPO tuning runs, seeds 100-102."""
+    runs: dict[float, dict[int, dict]] = {}
+    for p in (RESULTS / "mujoco-tune" / "runs" / "Hopper-Torque-v1" / "rcpo").rglob("manifest.json"):
+        m = json.loads(p.read_text())
+        c = m["config"]
+        chosen_ppo = c["learner_params"].get("num_mini_batches") == 8 and c["learner_params"].get("init_std") == 1.0
+        if m["status"] == "complete" and chosen_ppo and c["multiplier_lr"] == 0.1:
+            runs.setdefault(c["limit_margin"], {})[m["seed"]] = m["summary"]
+    text = " ".join(README.split())
+
+    def three(group: str) -> str:  # "a / b / c", one value per seed
+        return " / ".join([group] * 3)
+
+    found = re.search(
+        rf"On Hopper seeds 100 / 101 / 102 it ends at torque {three(r'([\d.]+)')} with returns {three(r'([\d,]+)')}, "
+        rf"against {three(r'([\d,]+)')} without",
+        text,
+    )
+    assert found, "the README's follow-up sentence"
+    margin, free = ([runs[m][seed] for seed in (100, 101, 102)] for m in (0.3, 0.0))
+    assert [float(found[i]) for i in (1, 2, 3)] == [round(s["eval_constraint"], 3) for s in margin]
+    ints = [int(found[i].replace(",", "")) for i in range(4, 10)]
+    assert ints == [round(s["eval_return"]) for s in margin + free]
+    assert all(s["eval_constraint"] <= 0.25 for s in margin), "the rule: feasible on every seed"
+    assert np.mean(ints[:3]) >= 0.8 * np.mean(ints[3:]), "the rule: at least 0.8 of the margin-free return"
+
+
 def test_robot_fidelity_table_matches_the_committed_csv():
     """The README's EnvPool-against-gymnasium returns are the rows of results/mujoco-envpool/fidelity.csv."""
     f = pd.read_csv(RESULTS / "mujoco-envpool" / "fidelity.csv").set_index(["robot", "policy", "metric"])
