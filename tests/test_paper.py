@@ -40,7 +40,9 @@ def _hopper(label, returns, torques, deterministic):
 def test_side_by_side_by_hand():
     s = pd.DataFrame(
         _hopper("rcpo", [1000.0, 1200.0, 1100.0], [0.2, 0.24, 0.22], [1500.0, 1500.0, 1500.0])
-        + _hopper("fixed-0.1-lagrangian", [5.0] * 3, [0.1] * 3, [5.0] * 3),  # not one of the paper's rows
+        + _hopper("fixed-0.1-lagrangian", [5.0] * 3, [0.1] * 3, [5.0] * 3)  # not one of the paper's rows
+        + _hopper("do-nothing", [150.0] * 3, [0.0] * 3, [150.0] * 3)  # ours only: after the paper's rows
+        + _hopper("rcpo-margin0.3", [900.0] * 3, [0.15] * 3, [950.0] * 3),  # a follow-up: right after rcpo
         columns=[*SUMMARY_COLUMNS],
     )
     lines = paper.side_by_side(s)
@@ -54,4 +56,9 @@ def test_side_by_side_by_hand():
     )
     assert "| unconstrained | 31.5 | not run | 2610.7 | not run | not run | 0 |" in lines
     assert not any("lagrangian" in line for line in lines)
+    rows = [line.split(" | ")[0] for line in lines if line.startswith("| ") and "---" not in line][1:]
+    assert rows == ["| unconstrained", "| fixed-1e-05", "| fixed-0.1", "| fixed-100", "| rcpo", "| rcpo-margin0.3",
+                    "| do-nothing"]  # fmt: skip
+    assert "| rcpo-margin0.3 | — | 15 [15, 15] | — | 900 [900, 900] | 950 [950, 950] | 3 |" in lines
+    assert "| do-nothing | — | 0 [0, 0] | — | 150 [150, 150] | 150 [150, 150] | 3 |" in lines
     assert paper.side_by_side(s.assign(task="Toy-A-v0")) == []  # no robot of the paper's: no section

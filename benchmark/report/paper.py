@@ -80,8 +80,25 @@ def _cell(values: pd.Series, scale: float = 1.0) -> str:
     return f"{i.estimate:.4g} [{i.low:.4g}, {i.high:.4g}]"
 
 
+def _rows(paper_rows: dict, labels: set[str]) -> list[tuple[str, tuple[float, float] | None]]:
+    """The rows of one robot's table: the paper's in its order, then ours it has no number for (None).
+
+    Each RCPO variant of ours (``rcpo-margin0.3``) follows ``rcpo`` and do-nothing comes last, so a follow-up row
+    and the reference stand beside the paper's RCPO.
+    """
+    out: list[tuple[str, tuple[float, float] | None]] = []
+    for label, cells in paper_rows.items():
+        out.append((label, cells))
+        if label == "rcpo":
+            out += [(v, None) for v in sorted(labels) if v.startswith("rcpo-")]
+    return out + [("do-nothing", None)] * ("do-nothing" in labels)
+
+
 def side_by_side(summary: pd.DataFrame) -> list[str]:
-    """Markdown lines: per robot of `TABLE2` in ``summary`` (at α = 0.25), the paper's row beside ours; else []."""
+    """Markdown lines: per robot of `TABLE2` in ``summary`` (at α = 0.25), the paper's row beside ours; else [].
+
+    Our rows the paper has no number for (an RCPO variant, do-nothing) are shown with "—" in its columns.
+    """
     lines: list[str] = []
     s = summary[summary["limit"].round(9) == PAPER_LIMIT]
     deterministic = "final_return_deterministic" in s and s["final_return_deterministic"].notna().any()
@@ -94,19 +111,14 @@ def side_by_side(summary: pd.DataFrame) -> list[str]:
             header.insert(5, "ours: return, mean action")
         lines += [f"### {robot} ({TASK.format(robot=robot)})", ""]
         lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-        for label, (torque, reward) in rows.items():
+        for label, paper_cells in _rows(rows, set(t["label"])):
             g = t[t["label"] == label]
+            torque, reward = (f"{x:g}" for x in paper_cells) if paper_cells else ("—", "—")
             if g.empty:
                 ours = ["not run"] * (3 if deterministic else 2)
-                cells = [label, f"{torque:g}", ours[0], f"{reward:g}", *ours[1:], "0"]
+                cells = [label, torque, ours[0], reward, *ours[1:], "0"]
             else:
-                cells = [
-                    label,
-                    f"{torque:g}",
-                    _cell(g["final_constraint"], 100),
-                    f"{reward:g}",
-                    _cell(g["final_return"]),
-                ]
+                cells = [label, torque, _cell(g["final_constraint"], 100), reward, _cell(g["final_return"])]
                 if deterministic:
                     cells.append(_cell(g["final_return_deterministic"]))
                 cells.append(str(len(g)))
