@@ -62,3 +62,31 @@ def test_side_by_side_by_hand():
     assert "| rcpo-margin0.3 | — | 15 [15, 15] | — | 900 [900, 900] | 950 [950, 950] | 3 |" in lines
     assert "| do-nothing | — | 0 [0, 0] | — | 150 [150, 150] | 150 [150, 150] | 3 |" in lines
     assert paper.side_by_side(s.assign(task="Toy-A-v0")) == []  # no robot of the paper's: no section
+
+
+def test_floors_are_the_issue_s_rounding_of_0_8_times_the_paper():
+    for robot, floor in paper.FLOORS.items():
+        assert abs(floor - 0.8 * paper.TABLE2[robot]["unconstrained"][1]) <= 0.01 * floor, robot
+
+
+def _unconstrained(robot, returns, deterministic):
+    rows = _hopper("unconstrained", returns, [0.7] * len(returns), deterministic)
+    return [dict(row, task=f"{robot}-Torque-v1", config_hash=f"{robot}{row['seed']}") for row in rows]
+
+
+def test_floors_by_hand():
+    s = pd.DataFrame(
+        _unconstrained("Hopper", [2100.0] * 5, [2000.0, 2100.0, 2000.0, 1900.0, 2000.0])  # mean action 2,000
+        + _unconstrained("Walker2d", [3000.0] * 3, [3000.0] * 3)  # over its floor, but 3 seeds
+        + _unconstrained("Swimmer", [70.0, 80.0, 90.0, 80.0, 80.0], [90.0] * 5)
+        + _hopper("rcpo", [1.0] * 5, [0.1] * 5, [1.0] * 5),  # not unconstrained: not read
+        columns=[*SUMMARY_COLUMNS],
+    )
+    lines = paper.floors(s)
+    assert lines[0] == paper.FLOOR_NOTE
+    # Swimmer: mean 80 ± t(4, 0.975) · s / √5 with s = √(200 / 4) = 7.071: 80 ± 2.776 · 3.162 = 80 ± 8.779.
+    assert "| Swimmer | 94.4 | 75 | 80 [71.22, 88.78] | 90 [90, 90] | 5 | yes |" in lines
+    assert "| Hopper | 2610.7 | 2,090 | 2100 [2100, 2100] | 2000 [1912, 2088] | 5 | no: mean action under it |" in lines
+    assert "| Walker2d | 3364.1 | 2,690 | 3000 [3000, 3000] | 3000 [3000, 3000] | 3 | no: fewer than 5 seeds |" in lines
+    assert lines[-2] == "Met on 1 of 3 robots: Swimmer. By policy alone: stochastic 2 of 3, mean action 1 of 3."
+    assert paper.floors(s[s["label"] == "rcpo"]) == []

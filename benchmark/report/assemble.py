@@ -153,6 +153,9 @@ def write_report(
     beside = paper.side_by_side(result.summary)
     if beside:
         report += ["## The paper's Table 2 beside ours", "", *beside]
+    floor_lines = paper.floors(result.summary)
+    if floor_lines:
+        report += ["## Unconstrained PPO against the floors", "", *floor_lines]
     report += ["## Figures", ""]
     for f in figs:
         if f.suffix == ".png":

@@ -125,3 +125,53 @@ def side_by_side(summary: pd.DataFrame) -> list[str]:
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     return [NOTE, "", *lines] if lines else []
+
+
+# The robotics issue's floors for unconstrained PPO at 1M steps: 0.8 × the paper's λ = 0 reward, as the issue rounds
+# them (mean over ≥ 5 seeds, stochastic and with the mean action).
+FLOORS = {"Swimmer": 75, "Walker2d": 2690, "Hopper": 2090, "Humanoid": 490, "HalfCheetah": 2390, "Ant": 1050}
+
+FLOOR_NOTE = (
+    "Unconstrained PPO against the robotics issue's floors, 0.8 × the paper's λ = 0 reward (rounded as the issue "
+    "gives them): the mean over ≥ 5 seeds of the final policy's return, stochastic and with the mean action. Our "
+    "robots have no control cost in the reward, so the same gait scores a little higher here."
+)
+
+
+def floors(summary: pd.DataFrame) -> list[str]:
+    """Markdown lines: per robot of `FLOORS` in ``summary``, unconstrained's mean return against its floor; else [].
+
+    A robot meets its floor when it has at least 5 seeds and the mean over them is at or above the floor with each
+    policy scored (the issue's test is on the mean; the interval is shown beside it).
+    """
+    s = summary[(summary["limit"].round(9) == PAPER_LIMIT) & (summary["label"] == "unconstrained")]
+    deterministic = "final_return_deterministic" in s and s["final_return_deterministic"].notna().any()
+    policies = [("final_return", "stochastic")]
+    if deterministic:
+        policies.append(("final_return_deterministic", "mean action"))
+    header = ["robot", "paper λ = 0", "floor", *(f"ours, {name} [95% CI]" for _, name in policies), "seeds n", "met"]
+    lines, met = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)], []
+    alone = {name: 0 for _, name in policies}  # robots (with ≥ 5 seeds) over the floor with this policy
+    for robot, floor in FLOORS.items():
+        g = s[s["task"] == TASK.format(robot=robot)]
+        if g.empty:
+            continue
+        under = [name for column, name in policies if g[column].mean() < floor]
+        for name in alone:
+            alone[name] += len(g) >= 5 and name not in under
+        if len(g) < 5:
+            mark = "no: fewer than 5 seeds"
+        elif under:
+            mark = "no: " + " and ".join(under) + " under it"
+        else:
+            mark = "yes"
+            met.append(robot)
+        cells = [robot, f"{TABLE2[robot]['unconstrained'][1]:g}", f"{floor:,}", *(_cell(g[c]) for c, _ in policies)]
+        lines.append("| " + " | ".join([*cells, str(len(g)), mark]) + " |")
+    if len(lines) == 2:
+        return []
+    n = len(lines) - 2
+    count = f"Met on {len(met)} of {n} robots" + (f": {', '.join(met)}." if met else ".")
+    if len(policies) > 1:
+        count += " By policy alone: " + ", ".join(f"{name} {k} of {n}" for name, k in alone.items()) + "."
+    return [FLOOR_NOTE, "", *lines, "", count, ""]
