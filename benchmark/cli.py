@@ -1,4 +1,4 @@
-"""``rcpo-bench``: list tasks, run and sweep training runs, report and compare results, solve tabular tasks exactly.
+"""``rcpo-bench``: list tasks, run, sweep and verify training runs, report and compare results, solve tabular tasks.
 
 Errors are one line on stderr; exit code 2 for bad input, 1 for a failed run (or a failed comparison).
 """
@@ -249,6 +249,51 @@ def cmd_compare(args) -> int:
     return RUN_FAILED if outcome.failed else 0
 
 
+def cmd_verify(args) -> int:
+    """Re-make a committed run from its manifest with this checkout; exit 1 if any value but the wall time differs."""
+    import tempfile
+
+    from benchmark import verify
+    from benchmark.store import DamagedRun, StoreError, check_output_folder, git_state, run_dir
+
+    try:
+        cfg, manifest = verify.committed_config(args.run)
+        out = check_output_folder(args.out) if args.out else Path(tempfile.mkdtemp(prefix="rcpo-verify-"))
+    except (verify.NotARun, DamagedRun, StoreError) as e:
+        return _fail(str(e))
+    if run_dir(out, cfg).resolve() == args.run.resolve():
+        return _fail(f"--out {out}: re-making the run there would overwrite the committed one; give another folder")
+    changed = verify.task_changed(cfg)
+    if changed:
+        return _fail(f"{args.run}: {changed}: a re-made run would not be the same run", RUN_FAILED)
+    import torch
+
+    from benchmark.runner import RunFailed, run
+
+    torch.set_num_threads(1)
+    here = git_state()
+    print(
+        f"verify {cfg.task} {cfg.label} seed {cfg.seed} (made at {str(manifest.get('commit'))[:7]}): re-making it at "
+        f"{str(here['commit'])[:7]}{' (dirty)' if here['dirty'] else ''} -> {run_dir(out, cfg)}",
+        file=sys.stderr,
+    )
+    try:
+        remade = run(cfg, out)
+    except RunFailed as e:
+        return _fail(str(e), RUN_FAILED)
+    found = verify.differences(args.run, run_dir(out, cfg))
+    if found:
+        print(f"DIFFERENT: {len(found)} difference(s)", *(f"  {d}" for d in found), sep="\n")
+        return RUN_FAILED
+    rows = sum(1 for _ in (args.run / "metrics.csv").open()) - 1
+    episodes = sum(1 for _ in (args.run / "eval.csv").open()) - 1
+    print(
+        f"SAME: config hash {cfg.config_hash}, the summary, {rows} metrics rows (every column but wall_s) and "
+        f"{episodes} evaluation episodes; wall {manifest['wall_s']:.0f} s committed, {remade['wall_s']:.0f} s re-made"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``rcpo-bench``."""
     p = _Parser(prog="rcpo-bench", description=__doc__.splitlines()[0])
@@ -282,6 +327,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("new", type=Path)
     c.add_argument("--significance", type=float, default=0.05, help="family-wise level (Holm) (default: 0.05)")
     c.set_defaults(fn=cmd_compare)
+    v = sub.add_parser("verify", help="re-make a committed run with this checkout; exit 1 if a value differs")
+    v.add_argument("run", type=Path, help="a run folder (holding manifest.json, metrics.csv, eval.csv)")
+    v.add_argument("--out", type=Path, help="where to re-make it (default: a new temporary folder)")
+    v.set_defaults(fn=cmd_verify)
     o = sub.add_parser("oracle", help="exact CMDP solution of a tabular task")
     o.add_argument("task")
     o.add_argument("--limit", type=float)

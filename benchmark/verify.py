@@ -1,0 +1,92 @@
+"""``rcpo-bench verify``: re-make a committed run from its manifest with this checkout and compare it, value by value.
+
+A result set made over several sessions mixes commits (a sweep pinned to one commit, a follow-up row made from a
+later one). A report may pool such runs only if the code they execute did not change their numbers in between.
+That is checked here, not argued: the run a manifest describes is trained again, from the same config, by the
+code checked out now, and its files are compared with the committed ones as text. Every metrics value but the wall
+time, every evaluation episode and every summary value but the wall time must be equal, not close: a run is
+deterministic given its config (tests/test_cli.py), so any difference means a change in what the run computes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+import tasks
+from benchmark.config import RunConfig
+from benchmark.store import read_manifest
+
+TIMING = ("wall_s",)  # the one value two runs of one config may differ in
+
+
+class NotARun(ValueError):
+    """The folder holds no complete run to verify."""
+
+
+def committed_config(directory: Path) -> tuple[RunConfig, dict[str, Any]]:
+    """The `RunConfig` and manifest of the complete run in ``directory``.
+
+    Raises:
+        NotARun: if ``directory`` has no manifest, the run is not complete, or its config is not one this
+            checkout can build (a field added or removed since), naming the folder.
+    """
+    manifest = read_manifest(directory)
+    if manifest is None:
+        raise NotARun(f"{directory}: no manifest.json (not a run folder)")
+    if manifest.get("status") != "complete":
+        raise NotARun(f"{directory}: status {manifest.get('status')!r}; only a complete run can be verified")
+    fields = {f.name for f in dataclasses.fields(RunConfig)}
+    config = manifest.get("config", {})
+    unknown = sorted(set(config) - fields)
+    if unknown:
+        raise NotARun(f"{directory}: config keys {unknown} are not RunConfig fields of this checkout")
+    cfg = RunConfig(**config)
+    if cfg.config_hash != manifest.get("config_hash"):
+        raise NotARun(f"{directory}: config hashes to {cfg.config_hash}, manifest says {manifest.get('config_hash')}")
+    return cfg, manifest
+
+
+def _table(path: Path) -> pd.DataFrame:
+    return pd.read_csv(path, dtype=str, keep_default_na=False)  # as text: equal means equal digits
+
+
+def differences(committed: Path, remade: Path) -> list[str]:
+    """What differs between two run folders of one config, ignoring the wall time; empty when nothing does."""
+    out: list[str] = []
+    a, b = read_manifest(committed) or {}, read_manifest(remade) or {}
+    for key in ("config_hash", "env_steps"):
+        if a.get(key) != b.get(key):
+            out.append(f"manifest {key}: {a.get(key)!r} committed, {b.get(key)!r} re-made")
+    sa, sb = ({k: v for k, v in (m.get("summary") or {}).items() if k not in TIMING} for m in (a, b))
+    for key in sorted(set(sa) | set(sb)):
+        if sa.get(key) != sb.get(key):
+            out.append(f"summary {key}: {sa.get(key)!r} committed, {sb.get(key)!r} re-made")
+    for name in ("metrics.csv", "eval.csv"):
+        x, y = _table(committed / name), _table(remade / name)
+        if list(x.columns) != list(y.columns) or len(x) != len(y):
+            out.append(
+                f"{name}: columns {list(x.columns)} × {len(x)} rows committed, {list(y.columns)} × {len(y)} re-made"
+            )
+            continue
+        for column in (c for c in x.columns if c not in TIMING):
+            unequal = x[column] != y[column]
+            if unequal.any():
+                i = int(unequal.to_numpy().argmax())
+                out.append(
+                    f"{name} {column}: {int(unequal.sum())} of {len(x)} rows differ, first row {i}: "
+                    f"{x[column].iloc[i]} committed, {y[column].iloc[i]} re-made"
+                )
+    return out
+
+
+def task_changed(cfg: RunConfig) -> str | None:
+    """Why this checkout's definition of the run's task differs from the one the run recorded, or None."""
+    now = tasks.get_spec(cfg.task).definition()
+    if now != cfg.task_spec:
+        keys = sorted(k for k in set(now) | set(cfg.task_spec) if now.get(k) != cfg.task_spec.get(k))
+        return f"the task's definition changed since the run ({', '.join(keys)})"
+    return None

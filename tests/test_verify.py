@@ -1,0 +1,74 @@
+"""`rcpo-bench verify`: a committed run re-made by this checkout matches it value by value; a difference is named."""
+
+import json
+import shutil
+
+import pandas as pd
+import pytest
+
+from benchmark import verify
+from benchmark.store import file_records
+from tests.test_cli import TASK, cli
+
+
+@pytest.fixture(scope="module")
+def committed(tmp_path_factory):
+    """A short grid-world RCPO run standing for a committed one (the weights left out, as in results/)."""
+    out = tmp_path_factory.mktemp("committed")
+    made = cli("run", TASK, "rcpo", "--seed", "1", "--steps", "20480", "--set", "eval_episodes=20", "--out", str(out))
+    assert made.returncode == 0, made.stderr
+    run = next((out / TASK / "rcpo").iterdir())
+    (run / "model.pt").unlink()
+    return run
+
+
+@pytest.mark.e2e
+def test_a_rerun_is_the_same_run(committed, tmp_path):
+    result = cli("verify", str(committed), "--out", str(tmp_path))
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert result.stdout.startswith(f"SAME: config hash {committed.name.split('-')[0]}")
+    assert "20 evaluation episodes" in result.stdout
+
+
+@pytest.mark.e2e
+def test_a_changed_value_is_named(committed, tmp_path):
+    changed = tmp_path / "changed" / committed.name
+    shutil.copytree(committed, changed)
+    metrics = pd.read_csv(changed / "metrics.csv", dtype=str, keep_default_na=False)
+    metrics.loc[3, "multiplier"] = "0.123456"  # as if made by code that moved λ differently
+    metrics.to_csv(changed / "metrics.csv", index=False)
+    manifest = json.loads((changed / "manifest.json").read_text())
+    manifest["files"].update(file_records(changed, ["metrics.csv"]))  # an intact folder, only the numbers differ
+    (changed / "manifest.json").write_text(json.dumps(manifest))
+    result = cli("verify", str(changed), "--out", str(tmp_path / "remade"))
+    assert result.returncode == 1 and result.stdout.startswith("DIFFERENT: 1 difference(s)"), result.stdout
+    assert "metrics.csv multiplier: 1 of" in result.stdout and "first row 3: 0.123456 committed" in result.stdout
+
+
+def test_differences_ignore_the_wall_time_only(committed, tmp_path):
+    twin = tmp_path / committed.name
+    shutil.copytree(committed, twin)
+    metrics = pd.read_csv(twin / "metrics.csv", dtype=str, keep_default_na=False)
+    metrics["wall_s"] = "9.999"
+    metrics.to_csv(twin / "metrics.csv", index=False)
+    manifest = json.loads((twin / "manifest.json").read_text())
+    manifest["wall_s"], manifest["summary"]["eval_return"] = 1e6, -1.0
+    (twin / "manifest.json").write_text(json.dumps(manifest))
+    assert verify.differences(committed, twin) == [
+        f"summary eval_return: {json.loads((committed / 'manifest.json').read_text())['summary']['eval_return']!r} "
+        "committed, -1.0 re-made"
+    ]
+
+
+@pytest.mark.e2e
+def test_bad_folders_are_refused(committed, tmp_path):
+    result = cli("verify", str(tmp_path))
+    assert result.returncode == 2 and "no manifest.json (not a run folder)" in result.stderr
+    result = cli("verify", str(committed), "--out", str(committed.parent.parent.parent))
+    assert result.returncode == 2 and "would overwrite the committed one" in result.stderr
+    running = tmp_path / "running"
+    shutil.copytree(committed, running)
+    manifest = json.loads((running / "manifest.json").read_text())
+    (running / "manifest.json").write_text(json.dumps({**manifest, "status": "running"}))
+    result = cli("verify", str(running))
+    assert result.returncode == 2 and "status 'running'; only a complete run can be verified" in result.stderr
