@@ -282,6 +282,8 @@ def cmd_verify(args) -> int:
     except RunFailed as e:
         return _fail(str(e), RUN_FAILED)
     found = verify.differences(args.run, run_dir(out, cfg))
+    if args.record:
+        verify.record(args.record, args.run, manifest, remade, found)
     if found:
         print(f"DIFFERENT: {len(found)} difference(s)", *(f"  {d}" for d in found), sep="\n")
         return RUN_FAILED
@@ -330,6 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("verify", help="re-make a committed run with this checkout; exit 1 if a value differs")
     v.add_argument("run", type=Path, help="a run folder (holding manifest.json, metrics.csv, eval.csv)")
     v.add_argument("--out", type=Path, help="where to re-make it (default: a new temporary folder)")
+    v.add_argument("--record", type=Path, help="append the outcome to this CSV (e.g. results/mujoco/verified.csv)")
     v.set_defaults(fn=cmd_verify)
     o = sub.add_parser("oracle", help="exact CMDP solution of a tabular task")
     o.add_argument("task")

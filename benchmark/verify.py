@@ -10,6 +10,7 @@ deterministic given its config (tests/test_cli.py), so any difference means a ch
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 from pathlib import Path
 from typing import Any
@@ -90,3 +91,31 @@ def task_changed(cfg: RunConfig) -> str | None:
         keys = sorted(k for k in set(now) | set(cfg.task_spec) if now.get(k) != cfg.task_spec.get(k))
         return f"the task's definition changed since the run ({', '.join(keys)})"
     return None
+
+
+RECORD_COLUMNS = ("run", "config_hash", "made_at", "remade_at", "remade_dirty", "verdict", "differences", "wall_s",
+                  "remade_wall_s", "remade_end_time")  # fmt: skip
+
+
+def record(path: Path, run: Path, committed: dict[str, Any], remade: dict[str, Any], found: list[str]) -> None:
+    """Append one verification to the CSV ``path`` (written with its header when new), so a report can cite it.
+
+    Args:
+        path: the record file, e.g. ``results/mujoco/verified.csv``.
+        run: the committed run folder, as given.
+        committed: the committed run's manifest.
+        remade: the re-made run's manifest (its commit and dirty flag say what code re-made it).
+        found: `differences` between them.
+    """
+    path = Path(path)
+    new = not path.exists()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a", newline="") as f:
+        w = csv.writer(f)
+        if new:
+            w.writerow(RECORD_COLUMNS)
+        w.writerow([
+            Path(run).as_posix(), committed["config_hash"], committed.get("commit"), remade.get("commit"),
+            remade.get("dirty"), "different" if found else "same", len(found), committed.get("wall_s"),
+            remade.get("wall_s"), remade.get("end_time"),
+        ])  # fmt: skip

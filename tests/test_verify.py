@@ -24,10 +24,14 @@ def committed(tmp_path_factory):
 
 @pytest.mark.e2e
 def test_a_rerun_is_the_same_run(committed, tmp_path):
-    result = cli("verify", str(committed), "--out", str(tmp_path))
+    record = tmp_path / "verified.csv"
+    result = cli("verify", str(committed), "--out", str(tmp_path), "--record", str(record))
     assert result.returncode == 0, result.stdout + result.stderr
     assert result.stdout.startswith(f"SAME: config hash {committed.name.split('-')[0]}")
     assert "20 evaluation episodes" in result.stdout
+    row = pd.read_csv(record).iloc[0]
+    assert list(pd.read_csv(record).columns) == list(verify.RECORD_COLUMNS)
+    assert row["verdict"] == "same" and row["differences"] == 0 and row["config_hash"] == committed.name[:10]
 
 
 @pytest.mark.e2e
@@ -40,8 +44,10 @@ def test_a_changed_value_is_named(committed, tmp_path):
     manifest = json.loads((changed / "manifest.json").read_text())
     manifest["files"].update(file_records(changed, ["metrics.csv"]))  # an intact folder, only the numbers differ
     (changed / "manifest.json").write_text(json.dumps(manifest))
-    result = cli("verify", str(changed), "--out", str(tmp_path / "remade"))
+    record = tmp_path / "verified.csv"
+    result = cli("verify", str(changed), "--out", str(tmp_path / "remade"), "--record", str(record))
     assert result.returncode == 1 and result.stdout.startswith("DIFFERENT: 1 difference(s)"), result.stdout
+    assert pd.read_csv(record)[["verdict", "differences"]].values.tolist() == [["different", 1]]
     assert "metrics.csv multiplier: 1 of" in result.stdout and "first row 3: 0.123456 committed" in result.stdout
 
 
