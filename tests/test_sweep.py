@@ -394,3 +394,17 @@ def test_committed_run_folders_resume_their_suite(name):
     p = plan(suite, runs)
     assert p.complete == len(committed) and not p.failed
     assert len(p.todo) == len(suite.runs) - len(committed)
+
+
+def test_the_commits_the_robot_runs_pool_are_verified():
+    """The robot result set is made over several commits (a pinned sweep, a later follow-up row). It may pool them
+    only if, for each commit, a committed run of it re-made by one later checkout gave the same numbers
+    (`rcpo-bench verify --record results/mujoco/verified.csv`)."""
+    runs = ROOT / "results" / "mujoco" / "runs"
+    made = {json.loads(p.read_text())["commit"] for p in runs.rglob("manifest.json")}
+    record = pd.read_csv(ROOT / "results" / "mujoco" / "verified.csv")
+    assert (record["verdict"] == "same").all() and not record["remade_dirty"].any()
+    same = record.groupby("remade_at")["made_at"].agg(set)
+    assert any(made <= commits for commits in same), f"commits {made} not all verified at one checkout: {same}"
+    for run in record["run"]:  # each verified run is a committed one of the set
+        assert (ROOT / run / "manifest.json").exists(), run
