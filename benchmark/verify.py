@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import math
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +56,11 @@ def _table(path: Path) -> pd.DataFrame:
     return pd.read_csv(path, dtype=str, keep_default_na=False)  # as text: equal means equal digits
 
 
+def _same(x: Any, y: Any) -> bool:
+    """Equal, counting two NaNs (a summary value a run could not measure, e.g. no episode ended) as equal."""
+    return x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))
+
+
 def differences(committed: Path, remade: Path) -> list[str]:
     """What differs between two run folders of one config, ignoring the wall time; empty when nothing does."""
     out: list[str] = []
@@ -64,7 +70,7 @@ def differences(committed: Path, remade: Path) -> list[str]:
             out.append(f"manifest {key}: {a.get(key)!r} committed, {b.get(key)!r} re-made")
     sa, sb = ({k: v for k, v in (m.get("summary") or {}).items() if k not in TIMING} for m in (a, b))
     for key in sorted(set(sa) | set(sb)):
-        if sa.get(key) != sb.get(key):
+        if not _same(sa.get(key), sb.get(key)):
             out.append(f"summary {key}: {sa.get(key)!r} committed, {sb.get(key)!r} re-made")
     for name in ("metrics.csv", "eval.csv"):
         x, y = _table(committed / name), _table(remade / name)

@@ -52,17 +52,19 @@ def test_a_changed_value_is_named(committed, tmp_path):
 
 
 def test_differences_ignore_the_wall_time_only(committed, tmp_path):
-    twin = tmp_path / committed.name
+    base, twin = tmp_path / "base" / committed.name, tmp_path / "twin" / committed.name
+    shutil.copytree(committed, base)
     shutil.copytree(committed, twin)
     metrics = pd.read_csv(twin / "metrics.csv", dtype=str, keep_default_na=False)
     metrics["wall_s"] = "9.999"
     metrics.to_csv(twin / "metrics.csv", index=False)
-    manifest = json.loads((twin / "manifest.json").read_text())
-    manifest["wall_s"], manifest["summary"]["eval_return"] = 1e6, -1.0
-    (twin / "manifest.json").write_text(json.dumps(manifest))
-    assert verify.differences(committed, twin) == [
-        f"summary eval_return: {json.loads((committed / 'manifest.json').read_text())['summary']['eval_return']!r} "
-        "committed, -1.0 re-made"
+    first, second = (json.loads((d / "manifest.json").read_text()) for d in (base, twin))
+    first["summary"]["unmeasured"] = second["summary"]["unmeasured"] = float("nan")  # NaN on both sides: equal
+    second["wall_s"], second["summary"]["eval_return"] = 1e6, -1.0
+    for d, m in ((base, first), (twin, second)):
+        (d / "manifest.json").write_text(json.dumps(m))
+    assert verify.differences(base, twin) == [
+        f"summary eval_return: {first['summary']['eval_return']!r} committed, -1.0 re-made"
     ]
 
 
