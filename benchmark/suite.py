@@ -24,6 +24,8 @@ A suite names tasks, algorithms with their sweep values, seeds, a budget and sha
 
 ``tuning`` names folders (relative to the repository) of the tuning runs behind the suite's settings; the report
 lists their tasks and seeds and checks that none of them shares a config hash or a seed with the suite's runs.
+``diagnostics`` names folders of held-out runs that chose no setting (why a task misses a bar, say, on a task
+that is not the tuning task); the report lists and checks them the same way, apart from the tuning runs.
 
 ``[[algorithms.fixed]]`` (an array of tables) gives one algorithm several tables, each swept on its own (e.g. the
 paper's penalties with one shape and a few with another) instead of the product of all lists. A table may name its
@@ -52,7 +54,10 @@ import tasks
 from baselines.registry import ALGORITHMS
 from benchmark.config import ConfigError, RunConfig, resolve
 
-TOP_LEVEL = {"name", "description", "tasks", "seeds", "steps", "settings", "task_settings", "algorithms", "tuning"}
+TOP_LEVEL = {
+    "name", "description", "tasks", "seeds", "steps", "settings", "task_settings", "algorithms",
+    "tuning", "diagnostics",
+}  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,6 +68,7 @@ class Suite:
     path: Path
     runs: tuple[RunConfig, ...]
     tuning: tuple[str, ...] = ()  # folders of the tuning runs, relative to the repository
+    diagnostics: tuple[str, ...] = ()  # folders of held-out runs that chose no setting (kept apart from tuning)
 
 
 def _seeds(value: Any, where: str) -> list[int]:
@@ -120,9 +126,10 @@ def load_suite(path: Path | str) -> Suite:
         if algo not in ALGORITHMS:
             raise ConfigError(f"{path}: algorithms.{algo}: unknown algorithm (known: {', '.join(ALGORITHMS)})")
     budget = {"steps": data["steps"]} if "steps" in data else {}
-    tuning = data.get("tuning", [])
-    if not (isinstance(tuning, list) and all(isinstance(t, str) and t for t in tuning)):
-        raise ConfigError(f"{path}: tuning={tuning!r} must be a list of folders (relative to the repository)")
+    tuning, diagnostics = data.get("tuning", []), data.get("diagnostics", [])
+    for key, folders in (("tuning", tuning), ("diagnostics", diagnostics)):
+        if not (isinstance(folders, list) and all(isinstance(t, str) and t for t in folders)):
+            raise ConfigError(f"{path}: {key}={folders!r} must be a list of folders (relative to the repository)")
 
     runs: list[RunConfig] = []
     seen: set[str] = set()
@@ -167,4 +174,10 @@ def load_suite(path: Path | str) -> Suite:
                     if cfg.config_hash not in seen:
                         seen.add(cfg.config_hash)
                         runs.append(cfg)
-    return Suite(name=str(data.get("name", path.stem)), path=path, runs=tuple(runs), tuning=tuple(tuning))
+    return Suite(
+        name=str(data.get("name", path.stem)),
+        path=path,
+        runs=tuple(runs),
+        tuning=tuple(tuning),
+        diagnostics=tuple(diagnostics),
+    )

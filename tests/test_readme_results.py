@@ -152,10 +152,12 @@ def test_highway_fidelity_table_matches_the_committed_csv():
 
 
 def test_robot_tuning_numbers_come_from_the_committed_tuning_runs():
-    """The README's PPO and RCPO tuning numbers are final values of run folders under results/mujoco-tune/runs."""
+    """The README's PPO and RCPO tuning numbers (and the diagnostics beside them) are final values of run folders
+    under results/mujoco-tune/runs and results/mujoco-diagnostics/runs."""
     import json
 
-    manifests = [json.loads(p.read_text()) for p in (RESULTS / "mujoco-tune" / "runs").rglob("manifest.json")]
+    folders = [RESULTS / name / "runs" for name in ("mujoco-tune", "mujoco-diagnostics")]
+    manifests = [json.loads(p.read_text()) for f in folders for p in f.rglob("manifest.json")]
     summaries = [m["summary"] for m in manifests if m["status"] == "complete"]  # a tuning sweep may be running
     returns = {round(s[k]) for s in summaries for k in ("eval_return", "eval_return_deterministic")}
     torques = {round(s["eval_constraint"], 3) for s in summaries}

@@ -289,6 +289,21 @@ def test_tuning_runs_are_held_out():
         assert not tuned & hashes, "a committed MuJoCo result shares a config hash with a tuning run"
 
 
+def test_robot_tuning_record_is_the_tuning_robot_and_the_diagnostics_are_held_out():
+    """The committed robot tuning runs are Hopper's only (the issue: tuning on one robot); the diagnostics on other
+    robots sit in their own folder; neither shares a config hash or a (task, seed) with a reported run."""
+    from benchmark.report.load import tuning_record
+
+    suite = load_suite(SUITES[0].parent / "mujoco.toml")
+    assert suite.tuning == ("results/mujoco-tune/runs",) and suite.diagnostics == ("results/mujoco-diagnostics/runs",)
+    tuning, diagnostics = (tuning_record(folder, suite.runs) for folder in (*suite.tuning, *suite.diagnostics))
+    assert {task.split("-")[0] for task in tuning["tasks"]} == {"Hopper"}
+    assert {task.split("-")[0] for task in diagnostics["tasks"]} == {"Ant", "Swimmer"}
+    for record in (tuning, diagnostics):
+        assert record["shared_hashes"] == 0 and record["shared_seeds"] == 0
+        assert min(min(t["seeds"]) for t in record["tasks"].values()) >= 100
+
+
 def test_an_algorithm_may_have_several_tables(tmp_path):
     path = tmp_path / "two.toml"
     path.write_text(
@@ -377,6 +392,9 @@ def test_the_report_lists_the_tuning_runs_and_their_overlap_with_the_suite(tmp_p
     path = tmp_path / "t.toml"
     path.write_text('tasks = ["GridWorld-MarsRover-v0"]\ntuning = "runs"\n[algorithms.rcpo]\n')
     with pytest.raises(ConfigError, match=r"tuning='runs' must be a list of folders"):
+        load_suite(path)
+    path.write_text('tasks = ["GridWorld-MarsRover-v0"]\ndiagnostics = [""]\n[algorithms.rcpo]\n')
+    with pytest.raises(ConfigError, match=r"diagnostics=\[''\] must be a list of folders"):
         load_suite(path)
     with pytest.raises(FileNotFoundError, match="tuning folder nowhere/runs"):
         tuning_record("nowhere/runs", tuned)

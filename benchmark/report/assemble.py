@@ -64,7 +64,8 @@ def protocol(result: ResultSet) -> list[str]:
             f"- Suite `{p['suite']}`: {p['runs']} of its {p['suite_runs']} runs complete"
             + ("." if p["runs"] == p["suite_runs"] else " (the report covers the complete ones only).")
         )
-    for t in p.get("tuning", []):
+    heads = {"tuning": "Tuning runs (the settings' record", "diagnostics": "Diagnostic runs (they chose no setting"}
+    for kind, t in ((k, t) for k in heads for t in p.get(k, [])):
         per_task = "; ".join(
             f"{task} {v['runs']} run{'s' if v['runs'] > 1 else ''} (seed{'s' if len(v['seeds']) > 1 else ''} "
             f"{_span(v['seeds'])})"
@@ -76,7 +77,7 @@ def protocol(result: ResultSet) -> list[str]:
             else f"{t['shared_hashes']} share a config hash and {t['shared_seeds']} a (task, seed) with this "
             "suite's runs: those results are in-sample"
         )
-        lines.append(f"- Tuning runs (the settings' record, `{t['folder']}`, {t['runs']} runs): {per_task}; {shared}.")
+        lines.append(f"- {heads[kind]}, `{t['folder']}`, {t['runs']} runs): {per_task}; {shared}.")
     if p.get("runs"):
         lines.append(
             f"- Provenance: commit {', '.join(p['commits'])}; {', '.join(p['platforms'])}; Python "

@@ -129,6 +129,8 @@ def load(source: Path, frontier_points: int = FRONTIER_POINTS, suite: Path | Non
         prov.update(suite=parsed.name, suite_runs=len(parsed.runs), suite_file=_suite_name(Path(suite)))
         if parsed.tuning:
             prov["tuning"] = [tuning_record(folder, parsed.runs) for folder in parsed.tuning]
+        if parsed.diagnostics:
+            prov["diagnostics"] = [tuning_record(folder, parsed.runs) for folder in parsed.diagnostics]
     if prior.get("title"):
         prov["title"] = prior["title"]
     if left_out:
