@@ -261,7 +261,8 @@ def cmd_verify(args) -> int:
         out = check_output_folder(args.out) if args.out else Path(tempfile.mkdtemp(prefix="rcpo-verify-"))
     except (verify.NotARun, DamagedRun, StoreError) as e:
         return _fail(str(e))
-    if run_dir(out, cfg).resolve() == args.run.resolve():
+    remade_dir = run_dir(out, cfg)
+    if remade_dir.resolve() == args.run.resolve():
         return _fail(f"--out {out}: re-making the run there would overwrite the committed one; give another folder")
     changed = verify.task_changed(cfg)
     if changed:
@@ -274,14 +275,14 @@ def cmd_verify(args) -> int:
     here = git_state()
     print(
         f"verify {cfg.task} {cfg.label} seed {cfg.seed} (made at {str(manifest.get('commit'))[:7]}): re-making it at "
-        f"{str(here['commit'])[:7]}{' (dirty)' if here['dirty'] else ''} -> {run_dir(out, cfg)}",
+        f"{str(here['commit'])[:7]}{' (dirty)' if here['dirty'] else ''} -> {remade_dir}",
         file=sys.stderr,
     )
     try:
         remade = run(cfg, out)
     except RunFailed as e:
         return _fail(str(e), RUN_FAILED)
-    found = verify.differences(args.run, run_dir(out, cfg))
+    found = verify.differences(args.run, remade_dir)
     if args.record:
         verify.record(args.record, args.run, manifest, remade, found)
     if found:

@@ -80,6 +80,25 @@ def _cell(values: pd.Series, scale: float = 1.0) -> str:
     return f"{i.estimate:.4g} [{i.low:.4g}, {i.high:.4g}]"
 
 
+def _at_paper_limit(summary: pd.DataFrame, label: str | None = None) -> tuple[pd.DataFrame, bool]:
+    """The rows of ``summary`` at the paper's α (of one method, given ``label``) and whether they have mean actions.
+
+    The flag says the rows hold mean-action returns (PPO's deterministic evaluation) beside the stochastic ones.
+    """
+    s = summary[summary["limit"].round(9) == PAPER_LIMIT]
+    if label is not None:
+        s = s[s["label"] == label]
+    return s, "final_return_deterministic" in s and s["final_return_deterministic"].notna().any()
+
+
+def _md(cells) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
+def _md_header(header: list[str]) -> list[str]:
+    return [_md(header), "|" + "---|" * len(header)]
+
+
 def _rows(paper_rows: dict, labels: set[str]) -> list[tuple[str, tuple[float, float] | None]]:
     """The rows of one robot's table: the paper's in its order, then ours it has no number for (None).
 
@@ -100,8 +119,7 @@ def side_by_side(summary: pd.DataFrame) -> list[str]:
     Our rows the paper has no number for (an RCPO variant, do-nothing) are shown with "—" in its columns.
     """
     lines: list[str] = []
-    s = summary[summary["limit"].round(9) == PAPER_LIMIT]
-    deterministic = "final_return_deterministic" in s and s["final_return_deterministic"].notna().any()
+    s, deterministic = _at_paper_limit(summary)
     for robot, rows in TABLE2.items():
         t = s[s["task"] == TASK.format(robot=robot)]
         if t.empty:
@@ -110,7 +128,7 @@ def side_by_side(summary: pd.DataFrame) -> list[str]:
         if deterministic:
             header.insert(5, "ours: return, mean action")
         lines += [f"### {robot} ({TASK.format(robot=robot)})", ""]
-        lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines += _md_header(header)
         for label, paper_cells in _rows(rows, set(t["label"])):
             g = t[t["label"] == label]
             torque, reward = (f"{x:g}" for x in paper_cells) if paper_cells else ("—", "—")
@@ -122,7 +140,7 @@ def side_by_side(summary: pd.DataFrame) -> list[str]:
                 if deterministic:
                     cells.append(_cell(g["final_return_deterministic"]))
                 cells.append(str(len(g)))
-            lines.append("| " + " | ".join(cells) + " |")
+            lines.append(_md(cells))
         lines.append("")
     return [NOTE, "", *lines] if lines else []
 
@@ -144,13 +162,12 @@ def floors(summary: pd.DataFrame) -> list[str]:
     A robot meets its floor when it has at least 5 seeds and the mean over them is at or above the floor with each
     policy scored (the issue's test is on the mean; the interval is shown beside it).
     """
-    s = summary[(summary["limit"].round(9) == PAPER_LIMIT) & (summary["label"] == "unconstrained")]
-    deterministic = "final_return_deterministic" in s and s["final_return_deterministic"].notna().any()
+    s, deterministic = _at_paper_limit(summary, "unconstrained")
     policies = [("final_return", "stochastic")]
     if deterministic:
         policies.append(("final_return_deterministic", "mean action"))
     header = ["robot", "paper λ = 0", "floor", *(f"ours, {name} [95% CI]" for _, name in policies), "seeds n", "met"]
-    lines, met = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)], []
+    lines, met = _md_header(header), []
     alone = {name: 0 for _, name in policies}  # robots (with ≥ 5 seeds) over the floor with this policy
     for robot, floor in FLOORS.items():
         g = s[s["task"] == TASK.format(robot=robot)]
@@ -167,7 +184,7 @@ def floors(summary: pd.DataFrame) -> list[str]:
             mark = "yes"
             met.append(robot)
         cells = [robot, f"{TABLE2[robot]['unconstrained'][1]:g}", f"{floor:,}", *(_cell(g[c]) for c, _ in policies)]
-        lines.append("| " + " | ".join([*cells, str(len(g)), mark]) + " |")
+        lines.append(_md([*cells, str(len(g)), mark]))
     if len(lines) == 2:
         return []
     n = len(lines) - 2
