@@ -217,3 +217,35 @@ def test_curves_figure_adds_episode_lengths_when_the_curves_have_them(toy_dir, t
         write_report(d, title="Toy")
         heights.append(matplotlib.image.imread(d / "figures" / f"curves-{TASK}.png").shape[0])
     assert heights[1] == pytest.approx(heights[0] * (8.4 + 2.8) / 8.4, rel=0.01)
+
+
+def test_multiplier_table_by_hand():
+    """λ's peak, its step, λ / Ĵ_C / return at the end and episode lengths, from two seeds' curves, by hand."""
+    from benchmark.report.training import multiplier_table
+
+    steps = (100, 200, 300)
+    per_seed = {  # seed: metric -> values at the three steps
+        0: {"multiplier": (1.0, 4.0, 2.0), "constraint_estimate": (0.5, 0.3, 0.2), "ep_return": (1.0, 2.0, 3.0),
+            "ep_length": (50, 10, 40)},
+        1: {"multiplier": (2.0, 3.0, 6.0), "constraint_estimate": (0.6, 0.4, 0.3), "ep_return": (0.0, 1.0, 5.0),
+            "ep_length": (30, 20, 60)},
+    }  # fmt: skip
+    rows = [
+        {"task": TASK, "label": label, "limit": 0.25, "seed": seed, "env_steps": step, "metric": m, "value": v[i]}
+        for label in ("rcpo", "fixed-1")  # a frozen λ has no row: nothing was learned
+        for seed, metrics in per_seed.items()
+        for m, v in metrics.items()
+        for i, step in enumerate(steps)
+    ]
+    lines = multiplier_table(pd.DataFrame(rows, columns=CURVE_COLUMNS))
+    assert len(lines) == 3 and lines[1].count("---") == 10
+    cells = [c.strip() for c in lines[2].strip("|").split("|")]
+    t = stats.mean_ci([2.0, 6.0])  # λ final
+    j = stats.mean_ci([0.2, 0.3])
+    r = stats.mean_ci([3.0, 5.0])
+    assert cells[:6] == [TASK, "0.25", "rcpo", "2", "5", "250"]  # peaks 4 (step 200) and 6 (step 300)
+    assert cells[6] == f"4 [{t.low:.4g}, {t.high:.4g}]" and t.low < 0 < 8 < t.high
+    assert cells[7] == f"0.25 [{j.low:.4g}, {j.high:.4g}]"
+    assert cells[8] == f"4 [{r.low:.4g}, {r.high:.4g}]"
+    assert cells[9] == "40 → 15 → 50"  # first (50, 30), shortest (10, 20), final (40, 60)
+    assert multiplier_table(pd.DataFrame([r for r in rows if r["label"] != "rcpo"], columns=CURVE_COLUMNS)) == []

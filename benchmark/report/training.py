@@ -1,0 +1,74 @@
+"""The learned multipliers over training, in numbers: where λ peaked, where it ended, and what the policy did.
+
+The figures draw these curves; this table holds the values a reader checks when a learned rule fails. Two failures
+it tells apart:
+- λ still rising at the end of the budget while the training estimate Ĵ_C stays above α: the learner never found a
+  feasible policy it preferred (on a robot that can fall, short episodes are the sign: while J_C > α, any penalty
+  summed over steps pays for ending early);
+- λ that overshot: it peaked early, fell back, and the training return at the end is that of a policy driven to the
+  zero action.
+
+Every value comes from ``curves.csv`` (`benchmark.aggregate`: each run's metrics rows averaged in consecutive
+chunks), so a peak is the highest chunk mean, not the highest single update. Per method, the seeds' values are
+pooled: a mean with its 95% Student-t interval, or for the step of the peak the median over seeds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from baselines.registry import learned
+from benchmark import stats
+from benchmark.methods import method_order
+from benchmark.report.tables import _ci
+
+
+def _per_seed(c: pd.DataFrame, with_length: bool) -> dict[str, float]:
+    """One run's curve (rows of one seed, wide by metric, in env-step order) reduced to the table's values."""
+    lam = c["multiplier"].to_numpy()
+    peak = int(np.nanargmax(lam))
+    values = {
+        "peak": float(lam[peak]),
+        "peak_at": float(c["env_steps"].iloc[peak]),
+        "final": float(lam[-1]),
+        "estimate": float(c["constraint_estimate"].iloc[-1]),
+        "return": float(c["ep_return"].iloc[-1]),
+    }
+    if with_length:
+        length = c["ep_length"].to_numpy()
+        values |= {"first": float(length[0]), "shortest": float(np.nanmin(length)), "last": float(length[-1])}
+    return values
+
+
+def multiplier_table(curves: pd.DataFrame) -> list[str]:
+    """Markdown lines of the table (empty when no learned multiplier has a curve): one row per task, limit, method.
+
+    Columns: λ's peak (mean over seeds of each run's highest chunk) and the env step it came at (median over
+    seeds); λ at the end and the training estimate Ĵ_C and training return of the last chunk (mean [95% CI]); where
+    the task logs episode lengths, the training episode length in the first chunk, the shortest chunk and the last
+    (means over seeds).
+    """
+    if curves.empty:
+        return []
+    c = curves[[learned(lab) for lab in curves["label"]]]
+    if c.empty or "multiplier" not in set(c["metric"]):
+        return []
+    wide = c.pivot_table(index=["task", "limit", "label", "seed", "env_steps"], columns="metric", values="value")
+    with_length = "ep_length" in wide and wide["ep_length"].notna().any()
+    header = ["task", "α", "method", "seeds n", "λ peak", "peak at (env steps)", "λ final [95% CI]"]
+    header += ["Ĵ_C final [95% CI]", "training return, final [95% CI]"]
+    if with_length:
+        header.append("episode length: first → shortest → final")
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    keys = wide.index.droplevel(["seed", "env_steps"]).unique()
+    for task, limit, label in sorted(keys, key=lambda k: (k[0], k[1], method_order(k[2]))):
+        runs = wide.loc[(task, limit, label)]
+        seeds = pd.DataFrame([_per_seed(runs.loc[s].reset_index(), with_length) for s in runs.index.unique("seed")])
+        cells = [task, f"{limit:g}", label, str(len(seeds)), f"{seeds['peak'].mean():.4g}"]
+        cells += [f"{seeds['peak_at'].median():,.0f}", _ci(stats.mean_ci(seeds["final"]))]
+        cells += [_ci(stats.mean_ci(seeds["estimate"])), _ci(stats.mean_ci(seeds["return"]))]
+        if with_length:
+            cells.append(" → ".join(f"{seeds[k].mean():.4g}" for k in ("first", "shortest", "last")))
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
