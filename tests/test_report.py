@@ -249,3 +249,17 @@ def test_multiplier_table_by_hand():
     assert cells[8] == f"4 [{r.low:.4g}, {r.high:.4g}]"
     assert cells[9] == "40 → 15 → 50"  # first (50, 30), shortest (10, 20), final (40, 60)
     assert multiplier_table(pd.DataFrame([r for r in rows if r["label"] != "rcpo"], columns=CURVE_COLUMNS)) == []
+
+
+def test_multiplier_table_marks_a_task_without_episode_lengths():
+    """In a report mixing tasks that log episode lengths and tasks that do not, the latter's length cell is —."""
+    from benchmark.report.training import multiplier_table
+
+    rows = [
+        {"task": task, "label": "rcpo", "limit": 0.1, "seed": 0, "env_steps": step, "metric": m, "value": 1.0}
+        for task in ("A-v0", "B-v0")
+        for step in (1, 2)
+        for m in ("multiplier", "constraint_estimate", "ep_return", *(("ep_length",) if task == "A-v0" else ()))
+    ]
+    lines = multiplier_table(pd.DataFrame(rows, columns=CURVE_COLUMNS))
+    assert [line.rsplit("|", 2)[1].strip() for line in lines[2:]] == ["1 → 1 → 1", "—"]

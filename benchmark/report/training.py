@@ -37,7 +37,8 @@ def _per_seed(c: pd.DataFrame, with_length: bool) -> dict[str, float]:
     }
     if with_length:
         length = c["ep_length"].to_numpy()
-        values |= {"first": float(length[0]), "shortest": float(np.nanmin(length)), "last": float(length[-1])}
+        shortest = float(np.nanmin(length)) if np.isfinite(length).any() else np.nan  # a task that logs none
+        values |= {"first": float(length[0]), "shortest": shortest, "last": float(length[-1])}
     return values
 
 
@@ -69,6 +70,7 @@ def multiplier_table(curves: pd.DataFrame) -> list[str]:
         cells += [f"{seeds['peak_at'].median():,.0f}", _ci(stats.mean_ci(seeds["final"]))]
         cells += [_ci(stats.mean_ci(seeds["estimate"])), _ci(stats.mean_ci(seeds["return"]))]
         if with_length:
-            cells.append(" → ".join(f"{seeds[k].mean():.4g}" for k in ("first", "shortest", "last")))
+            means = [seeds[k].mean() for k in ("first", "shortest", "last")]
+            cells.append(" → ".join(f"{m:.4g}" for m in means) if np.isfinite(means).all() else "—")
         lines.append("| " + " | ".join(cells) + " |")
     return lines
