@@ -14,19 +14,10 @@ import pandas as pd
 
 from benchmark import aggregate, claims, integrity
 from benchmark.methods import FEW_SEEDS, method_order
-from benchmark.report import paper
+from benchmark.report import paper, training
 from benchmark.report.figures import figures
 from benchmark.report.load import FRONTIER_POINTS, ResultSet, load
 from benchmark.report.tables import latex_tables, markdown_tables
-from benchmark.report.training import multiplier_table
-
-TRAINING_INTRO = (
-    "The learned multipliers' curves (Figures) in numbers, from `curves.csv`: λ's peak (the mean over seeds of "
-    "each run's highest chunk) and the env step it came at (the end of its chunk, median over seeds), then the "
-    "last chunk's λ, training estimate Ĵ_C and training return (mean over seeds [95% Student-t interval]). A λ "
-    "still rising at the end with Ĵ_C above α never reached a feasible policy; a λ that peaked and fell back while "
-    "the final return is near the do-nothing policy's overshot and drove the policy to the zero action."
-)
 
 
 def protocol(result: ResultSet) -> list[str]:
@@ -166,9 +157,9 @@ def write_report(
     floor_lines = paper.floors(result.summary)
     if floor_lines:
         report += ["## Unconstrained PPO against the floors", "", *floor_lines]
-    over_training = multiplier_table(result.curves)
+    over_training = training.multiplier_table(result.curves)
     if over_training:
-        report += ["## Learned multipliers over training", "", TRAINING_INTRO, "", *over_training, ""]
+        report += ["## Learned multipliers over training", "", training.INTRO, "", *over_training, ""]
     report += ["## Figures", ""]
     for f in figs:
         if f.suffix == ".png":

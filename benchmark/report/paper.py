@@ -16,6 +16,7 @@ from __future__ import annotations
 import pandas as pd
 
 from benchmark import stats
+from benchmark.report.tables import interval_text, md_header, md_row
 
 # The paper's Table 2: robot -> method label -> (torque %, reward).
 TABLE2: dict[str, dict[str, tuple[float, float]]] = {
@@ -76,8 +77,7 @@ NOTE = (
 
 
 def _cell(values: pd.Series, scale: float = 1.0) -> str:
-    i = stats.mean_ci(values * scale)
-    return f"{i.estimate:.4g} [{i.low:.4g}, {i.high:.4g}]"
+    return interval_text(stats.mean_ci(values * scale))
 
 
 def _at_paper_limit(summary: pd.DataFrame, label: str | None = None) -> tuple[pd.DataFrame, bool]:
@@ -89,14 +89,6 @@ def _at_paper_limit(summary: pd.DataFrame, label: str | None = None) -> tuple[pd
     if label is not None:
         s = s[s["label"] == label]
     return s, "final_return_deterministic" in s and s["final_return_deterministic"].notna().any()
-
-
-def _md(cells) -> str:
-    return "| " + " | ".join(cells) + " |"
-
-
-def _md_header(header: list[str]) -> list[str]:
-    return [_md(header), "|" + "---|" * len(header)]
 
 
 def _rows(paper_rows: dict, labels: set[str]) -> list[tuple[str, tuple[float, float] | None]]:
@@ -128,7 +120,7 @@ def side_by_side(summary: pd.DataFrame) -> list[str]:
         if deterministic:
             header.insert(5, "ours: return, mean action")
         lines += [f"### {robot} ({TASK.format(robot=robot)})", ""]
-        lines += _md_header(header)
+        lines += md_header(header)
         for label, paper_cells in _rows(rows, set(t["label"])):
             g = t[t["label"] == label]
             torque, reward = (f"{x:g}" for x in paper_cells) if paper_cells else ("—", "—")
@@ -140,7 +132,7 @@ def side_by_side(summary: pd.DataFrame) -> list[str]:
                 if deterministic:
                     cells.append(_cell(g["final_return_deterministic"]))
                 cells.append(str(len(g)))
-            lines.append(_md(cells))
+            lines.append(md_row(cells))
         lines.append("")
     return [NOTE, "", *lines] if lines else []
 
@@ -167,7 +159,7 @@ def floors(summary: pd.DataFrame) -> list[str]:
     if deterministic:
         policies.append(("final_return_deterministic", "mean action"))
     header = ["robot", "paper λ = 0", "floor", *(f"ours, {name} [95% CI]" for _, name in policies), "seeds n", "met"]
-    lines, met = _md_header(header), []
+    lines, met = md_header(header), []
     alone = {name: 0 for _, name in policies}  # robots (with ≥ 5 seeds) over the floor with this policy
     for robot, floor in FLOORS.items():
         g = s[s["task"] == TASK.format(robot=robot)]
@@ -184,7 +176,7 @@ def floors(summary: pd.DataFrame) -> list[str]:
             mark = "yes"
             met.append(robot)
         cells = [robot, f"{TABLE2[robot]['unconstrained'][1]:g}", f"{floor:,}", *(_cell(g[c]) for c, _ in policies)]
-        lines.append(_md([*cells, str(len(g)), mark]))
+        lines.append(md_row([*cells, str(len(g)), mark]))
     if len(lines) == 2:
         return []
     n = len(lines) - 2

@@ -24,10 +24,21 @@ FEW_SEEDS_NOTE = (
 )
 
 
-def _ci(i: stats.Interval, percent: bool = False) -> str:
+def interval_text(i: stats.Interval, percent: bool = False) -> str:
+    """An interval as the report prints it: ``mean [low, high]``, 4 significant digits (or in % to 2 decimals)."""
     if percent:
         return f"{100 * i.estimate:.2f}% [{100 * i.low:.2f}, {100 * i.high:.2f}]"
     return f"{i.estimate:.4g} [{i.low:.4g}, {i.high:.4g}]"
+
+
+def md_row(cells) -> str:
+    """One Markdown table row."""
+    return "| " + " | ".join(cells) + " |"
+
+
+def md_header(header: list[str]) -> list[str]:
+    """A Markdown table's header row and its rule."""
+    return [md_row(header), "|" + "---|" * len(header)]
 
 
 def _header(tabular: bool, deterministic: bool = False) -> list[str]:
@@ -43,17 +54,21 @@ def _header(tabular: bool, deterministic: bool = False) -> list[str]:
 def _cells(r: MethodRow, tabular: bool) -> list[str]:
     cells = [r.label, f"{r.seeds}{'†' if r.seeds < FEW_SEEDS else ''}"]
     if tabular:
-        cells += [_ci(r.ret), _ci(r.constraint), _ci(r.gap, percent=True) if r.gap else "-"]
+        cells += [
+            interval_text(r.ret),
+            interval_text(r.constraint),
+            interval_text(r.gap, percent=True) if r.gap else "-",
+        ]
     rate = r.feasible_rate
     cells += [
-        _ci(r.mc_return) + (f" {BELOW_DO_NOTHING}" if r.below_do_nothing else ""),
-        _ci(r.mc_constraint),
+        interval_text(r.mc_return) + (f" {BELOW_DO_NOTHING}" if r.below_do_nothing else ""),
+        interval_text(r.mc_constraint),
         f"{r.feasible}/{r.seeds} [{rate.low:.2f}, {rate.high:.2f}]",
         MARKS[r.mark],
     ]
     if r.det_return is not None:
         below = f" {BELOW_DO_NOTHING}" if r.det_below_do_nothing else ""
-        cells += [_ci(r.det_return) + below, _ci(r.det_constraint), MARKS[r.det_mark]]
+        cells += [interval_text(r.det_return) + below, interval_text(r.det_constraint), MARKS[r.det_mark]]
     return cells
 
 
@@ -79,13 +94,13 @@ def markdown_tables(result: ResultSet) -> str:
         if line:
             out += [line, ""]
         header = _header(tabular, has_deterministic(g))
-        out += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        out += md_header(header)
         rows = method_rows(g)
         for r in rows:
             cells = _cells(r, tabular)
             if r.best:
                 cells[0] = f"**{cells[0]}** (best feasible)"
-            out.append("| " + " | ".join(cells) + " |")
+            out.append(md_row(cells))
         out.append("")
         if _few_seeds(g):
             out += [FEW_SEEDS_NOTE, ""]

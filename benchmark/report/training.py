@@ -21,7 +21,15 @@ import pandas as pd
 from baselines.registry import learned
 from benchmark import stats
 from benchmark.methods import method_order
-from benchmark.report.tables import _ci
+from benchmark.report.tables import interval_text, md_header, md_row
+
+INTRO = (  # the report's words above the table
+    "The learned multipliers' curves (Figures) in numbers, from `curves.csv`: λ's peak (the mean over seeds of "
+    "each run's highest chunk) and the env step it came at (the end of its chunk, median over seeds), then the "
+    "last chunk's λ, training estimate Ĵ_C and training return (mean over seeds [95% Student-t interval]). A λ "
+    "still rising at the end with Ĵ_C above α never reached a feasible policy; a λ that peaked and fell back while "
+    "the final return is near the do-nothing policy's overshot and drove the policy to the zero action."
+)
 
 
 def _per_seed(c: pd.DataFrame, with_length: bool) -> dict[str, float]:
@@ -52,7 +60,7 @@ def multiplier_table(curves: pd.DataFrame) -> list[str]:
     """
     if curves.empty:
         return []
-    c = curves[[learned(lab) for lab in curves["label"]]]
+    c = curves[curves["label"].isin([lab for lab in curves["label"].unique() if learned(lab)])]
     if c.empty or "multiplier" not in set(c["metric"]):
         return []
     wide = c.pivot_table(index=["task", "limit", "label", "seed", "env_steps"], columns="metric", values="value")
@@ -61,16 +69,16 @@ def multiplier_table(curves: pd.DataFrame) -> list[str]:
     header += ["Ĵ_C final [95% CI]", "training return, final [95% CI]"]
     if with_length:
         header.append("episode length: first → shortest → final")
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines = md_header(header)
     keys = wide.index.droplevel(["seed", "env_steps"]).unique()
     for task, limit, label in sorted(keys, key=lambda k: (k[0], k[1], method_order(k[2]))):
         runs = wide.loc[(task, limit, label)]
         seeds = pd.DataFrame([_per_seed(runs.loc[s].reset_index(), with_length) for s in runs.index.unique("seed")])
         cells = [task, f"{limit:g}", label, str(len(seeds)), f"{seeds['peak'].mean():.4g}"]
-        cells += [f"{seeds['peak_at'].median():,.0f}", _ci(stats.mean_ci(seeds["final"]))]
-        cells += [_ci(stats.mean_ci(seeds["estimate"])), _ci(stats.mean_ci(seeds["return"]))]
+        cells += [f"{seeds['peak_at'].median():,.0f}", interval_text(stats.mean_ci(seeds["final"]))]
+        cells += [interval_text(stats.mean_ci(seeds["estimate"])), interval_text(stats.mean_ci(seeds["return"]))]
         if with_length:
             means = [seeds[k].mean() for k in ("first", "shortest", "last")]
             cells.append(" → ".join(f"{m:.4g}" for m in means) if np.isfinite(means).all() else "—")
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append(md_row(cells))
     return lines
