@@ -256,6 +256,9 @@ def collect_runs(
         )
     summary = summary.sort_values(["task", "limit", "label", "seed"], kind="stable").reset_index(drop=True)
     curve_table = pd.concat(curves, ignore_index=True)[CURVE_COLUMNS] if curves else pd.DataFrame(columns=CURVE_COLUMNS)
+    # A run without metrics rows (do-nothing) melts to an object column, which would make the whole column object
+    # and be written at full precision, unlike the same table read back and rewritten: always write floats.
+    curve_table["value"] = curve_table["value"].astype(np.float64)
     curve_table = curve_table.sort_values(["task", "limit", "label", "seed", "metric", "env_steps"], kind="stable")
     return summary, curve_table.reset_index(drop=True), sorted(skipped, key=lambda r: r["run"])
 

@@ -287,6 +287,9 @@ def cmd_verify(args) -> int:
         verify.record(args.record, args.run, manifest, remade, found)
     if found:
         print(f"DIFFERENT: {len(found)} difference(s)", *(f"  {d}" for d in found), sep="\n")
+        note = verify.cpu_note(manifest, remade)
+        if note:
+            print(f"  note: {note}")
         return RUN_FAILED
     rows = sum(1 for _ in (args.run / "metrics.csv").open()) - 1
     episodes = sum(1 for _ in (args.run / "eval.csv").open()) - 1

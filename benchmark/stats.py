@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import warnings
 
 import numpy as np
@@ -121,11 +122,17 @@ def mean_difference(base, new, confidence: float = 0.95) -> Difference:
 
 def binomial_ci(successes: int, trials: int, confidence: float = 0.95) -> Interval:
     """Exact (Clopper-Pearson) interval of a rate, e.g. the fraction of seeds that ended feasible."""
+    return _clopper_pearson(int(successes), int(trials), float(confidence))
+
+
+@functools.lru_cache(maxsize=1024)
+def _clopper_pearson(successes: int, trials: int, confidence: float) -> Interval:
+    # Cached: a report asks for the same few (k, n) hundreds of times, and each exact interval is a root search.
     if trials == 0:
         nan = float("nan")
         return Interval(nan, nan, nan, confidence, 0)
-    ci = scipy.stats.binomtest(int(successes), int(trials)).proportion_ci(confidence_level=confidence, method="exact")
-    return Interval(successes / trials, float(ci.low), float(ci.high), confidence, int(trials))
+    ci = scipy.stats.binomtest(successes, trials).proportion_ci(confidence_level=confidence, method="exact")
+    return Interval(successes / trials, float(ci.low), float(ci.high), confidence, trials)
 
 
 def holm(p_values) -> np.ndarray:

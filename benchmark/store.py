@@ -306,15 +306,37 @@ def git_state(cwd: Path | None = None) -> dict[str, Any]:
         return {"commit": None, "dirty": None}
 
 
+def cpu_info() -> dict[str, str | None]:
+    """The CPU's model name and the vector capability torch's kernels use (``AVX512``, ``AVX2``, ``DEFAULT``).
+
+    Recorded because the same seed gives other numbers on another capability: torch reduces with the CPU's vector
+    width, so results agree bit for bit only between runs of one capability (`tests/test_golden.py`).
+    """
+    import torch
+
+    model = None
+    try:
+        with open("/proc/cpuinfo") as f:
+            model = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), None)
+    except OSError:  # not Linux
+        model = platform.processor() or None
+    return {"model": model, "torch_capability": torch.backends.cpu.get_cpu_capability()}
+
+
 def environment_info() -> dict[str, Any]:
-    """Package versions, python and platform, for the manifest."""
+    """Package versions, python, platform and CPU (`cpu_info`), for the manifest."""
     versions = {}
     for name in PACKAGES:
         try:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             versions[name] = None
-    return {"packages": versions, "python": sys.version.split()[0], "platform": platform.platform()}
+    return {
+        "packages": versions,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "cpu": cpu_info(),
+    }
 
 
 class CsvLog:

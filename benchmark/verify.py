@@ -90,6 +90,20 @@ def differences(committed: Path, remade: Path) -> list[str]:
     return out
 
 
+def cpu_note(committed: dict[str, Any], remade: dict[str, Any]) -> str | None:
+    """Why float results may differ for want of a code change: the two runs' CPU capabilities differ, or are unknown.
+
+    torch's kernels reduce with the CPU's vector width, so one seed gives numbers that differ in the 8th digit (and
+    then diverge) between, say, AVX-512 and AVX2 (`benchmark.store.cpu_info`, `tests/test_golden.py`).
+    """
+    was, now = ((m.get("cpu") or {}).get("torch_capability") for m in (committed, remade))
+    if was is None:
+        return f"the committed run recorded no CPU capability (this one ran on {now}): if they differ, so do floats"
+    if was != now:
+        return f"made on CPU capability {was}, re-made on {now}: float rounding differs between them"
+    return None
+
+
 def task_changed(cfg: RunConfig) -> str | None:
     """Why this checkout's definition of the run's task differs from the one the run recorded, or None."""
     now = tasks.get_spec(cfg.task).definition()

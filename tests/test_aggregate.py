@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmark.aggregate import SUMMARY_COLUMNS, _auc, collect, normalised_gap, steps_to_feasible, write
+from benchmark.aggregate import SUMMARY_COLUMNS, _auc, collect, normalised_gap, steps_to_feasible, write, write_csv
 from benchmark.config import resolve
 from benchmark.runner import run
 from benchmark.store import read_manifest, run_dir, write_json_atomic
@@ -79,3 +79,12 @@ def test_untrained_runs_are_rows_without_curves(tmp_path):
     row = summary.iloc[0]
     assert row["label"] == "do-nothing" and row["env_steps"] == 0 and row["final_constraint"] == 0.0
     assert np.isfinite(row["final_return"]) and np.isnan(row["auc_return"]) and np.isnan(row["steps_to_feasible"])
+    # Beside a trained run its missing curve must not turn the curve values into objects, which would be written
+    # at full precision the first time and at 10 digits once read back: a report and its rebuild would differ.
+    tiny = {"steps": 256, "eval_episodes": 2, "num_envs": 4, "num_steps_per_env": 32, "num_mini_batches": 2}
+    run(resolve("Hopper-Torque-v1", "rcpo", {"seed": 3, **tiny}), runs, progress=None)
+    _, curves, _ = collect_runs(runs)
+    assert curves["value"].dtype == np.float64 and not curves.empty
+    write_csv(curves, tmp_path / "curves.csv")
+    write_csv(pd.read_csv(tmp_path / "curves.csv"), tmp_path / "again.csv")
+    assert (tmp_path / "curves.csv").read_bytes() == (tmp_path / "again.csv").read_bytes()

@@ -1,9 +1,16 @@
 """Bit-identity of training across refactors: tiny runs at fixed seeds against rows recorded by earlier code.
 
 Each case runs one short training run through the public runner and compares its ``metrics.csv`` (all columns but
-the wall time) and ``eval.csv`` with ``tests/golden/<case>.csv``, recorded before the learner plug-in refactor
-(issue 15). A difference means a change altered what a learner does. When that is intended, regenerate with
-``RCPO_REGEN_GOLDEN=1 pytest tests/test_golden.py`` and say why in the commit.
+the wall time) and ``eval.csv`` with ``tests/golden/<capability>/<case>.csv``. A difference means a change altered
+what a learner does. When that is intended, regenerate with ``RCPO_REGEN_GOLDEN=1 pytest tests/test_golden.py`` and
+say why in the commit.
+
+The rows are kept per CPU capability (`torch.backends.cpu.get_cpu_capability`): torch's kernels reduce with the
+vector width of the CPU, so the same seed gives numbers that differ in the 8th digit between an AVX-512 machine and
+an AVX2-only one (and again with ``ATEN_CPU_CAPABILITY=default``). ``AVX512/`` holds the rows recorded before the
+learner plug-in refactor (issue 15); neither AVX2 nor the default kernels reproduce them, which is why they are
+taken to be AVX-512's. ``AVX2/`` was recorded on an AVX2-only AMD EPYC (Zen 1) from a checkout that matched
+``AVX512/`` bit for bit on the machines before it.
 """
 
 import csv
@@ -11,11 +18,12 @@ import os
 from pathlib import Path
 
 import pytest
+import torch
 
 from benchmark.config import resolve
 from benchmark.runner import run, run_dir
 
-GOLDEN = Path(__file__).parent / "golden"
+GOLDEN = Path(__file__).parent / "golden" / torch.backends.cpu.get_cpu_capability()
 CASES = {
     "a2c-rcpo": ("GridWorld-MarsRover-v0", "rcpo", {"steps": 6_000, "eval_episodes": 20, "period": 5}),
     "a2c-lagrange": ("GridWorld-MarsRover-v0", "lagrange", {"steps": 6_000, "eval_episodes": 20, "period": 5}),
@@ -72,11 +80,18 @@ def test_training_is_bit_identical_to_the_recorded_rows(case, tmp_path):
     got = _table(run_dir(tmp_path, cfg))
     golden = GOLDEN / f"{case}.csv"
     if os.environ.get("RCPO_REGEN_GOLDEN"):
+        GOLDEN.mkdir(exist_ok=True)
         columns = list(dict.fromkeys(k for row in got for k in row))
         with golden.open("w", newline="") as f:
             writer = csv.DictWriter(f, columns)
             writer.writeheader()
             writer.writerows(got)
+    if not golden.exists():
+        have = sorted(p.name for p in GOLDEN.parent.iterdir() if p.is_dir())
+        pytest.fail(
+            f"no golden rows for CPU capability {GOLDEN.name} (recorded: {', '.join(have)}); record them with "
+            "RCPO_REGEN_GOLDEN=1 from a checkout that matches the recorded rows on a machine of their capability"
+        )
     with golden.open() as f:
         want = [{k: v for k, v in row.items() if v != ""} for row in csv.DictReader(f)]
     recorded = set().union(*want)

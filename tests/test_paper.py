@@ -54,7 +54,7 @@ def test_side_by_side_by_hand():
         f"| rcpo | 26 | 22 [{22 - half / 50:.4g}, {22 + half / 50:.4g}] | 1138.5 | 1100 [{1100 - half:.4g}, "
         f"{1100 + half:.4g}] | 1500 [1500, 1500] | 3 |"
     )
-    assert "| unconstrained | 31.5 | not run | 2610.7 | not run | not run | 0 |" in lines
+    assert "| unconstrained | 31.5 | no complete run | 2610.7 | no complete run | no complete run | 0 |" in lines
     assert not any("lagrangian" in line for line in lines)
     rows = [line.split(" | ")[0] for line in lines if line.startswith("| ") and "---" not in line][1:]
     assert rows == ["| unconstrained", "| fixed-1e-05", "| fixed-0.1", "| fixed-100", "| rcpo", "| rcpo-margin0.3",

@@ -66,26 +66,67 @@ def rows_at(summary: pd.DataFrame, task: str, limit: float) -> dict:
     return {r.label: r for r in method_rows(summary[(summary["task"] == task) & (summary["limit"] == limit)])}
 
 
-def test_mujoco_table_matches_the_lite_summary():
-    s = pd.read_csv(RESULTS / "mujoco-v0-lite" / "summary.csv")
-    table = readme_table("| robot | α | RCPO torque [95% CI]")
-    assert len(table) == s["task"].nunique()
-    for robot, alpha, torque, ret, best_fixed, mean_action in table:
-        task = f"{robot}-Torque-v0"
-        limit = float(alpha)
-        rows = rows_at(s, task, limit)
-        assert rows, f"{task} at α = {alpha} is not in results/mujoco-v0-lite"
-        rcpo = rows["rcpo"]
-        assert shows_interval(torque, rcpo.constraint, rcpo.mark), (task, torque)
-        assert shows(ret, rcpo.ret.estimate), (task, ret)
-        assert shows_interval(mean_action, rcpo.det_constraint, rcpo.det_mark), (task, mean_action)
-        feasible = [r for lab, r in rows.items() if lab.startswith("fixed-") and r.mark == "feasible"]
-        if best_fixed == "none":
-            assert not feasible, task
-        else:
-            best = max(feasible, key=lambda r: r.ret.estimate)
-            penalty, value = re.fullmatch(r"λ = (\S+): (\S+)", best_fixed).groups()
-            assert best.label == f"fixed-{penalty}" and shows(value, best.ret.estimate), (task, best_fixed)
+def test_robot_rcpo_table_matches_the_suite_summary():
+    """The README's RCPO table: both RCPO rows and do-nothing from results/mujoco/summary.csv, the paper's RCPO."""
+    from benchmark.report.paper import TABLE2
+    from benchmark.report.tables import interval_text
+
+    s = pd.read_csv(RESULTS / "mujoco-interim" / "summary.csv")
+    table = readme_table("| robot | paper's RCPO: torque % / reward")
+    assert [row[0] for row in table] == list(TABLE2), "one row per robot of the paper's table"
+    for robot, paper, torque, ret, margin_torque, margin_ret, nothing in table:
+        rows = rows_at(s, f"{robot}-Torque-v1", 0.25)
+        assert paper == "{:g} / {:g}".format(*TABLE2[robot]["rcpo"]), robot
+        for label, t, r in (("rcpo", torque, ret), ("rcpo-margin0.3", margin_torque, margin_ret)):
+            row = rows[label]  # printed as the report prints it
+            assert row.seeds == 5 and t == f"{interval_text(row.constraint)} {MARKS[row.mark]}", (robot, label, t)
+            assert r == interval_text(row.ret), (robot, label, r)
+        assert nothing == interval_text(rows["do-nothing"].ret).split(" [")[0], (robot, nothing)
+
+
+ROBOT_REPORT = RESULTS / "mujoco-interim" / "REPORT.md"
+
+
+@pytest.mark.parametrize(
+    "header",
+    ["| task | α | method | seeds n | λ peak", "| robot | paper λ = 0 | floor", "| method | seeds n | return (MC)"],
+)
+def test_robot_report_rows_the_readme_quotes_are_the_report_s(header):
+    """The README's multiplier, floor and Hopper tables are rows of results/mujoco/REPORT.md, copied as they are."""
+    report = ROBOT_REPORT.read_text().splitlines()
+    lines = README.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(header))
+    end = next(i for i in range(start, len(lines)) if not lines[i].startswith("|"))
+    quoted = lines[start:end]
+    assert len(quoted) > 2 and all(line in report for line in quoted), f"README rows not in REPORT.md: {quoted}"
+    if header.startswith("| method"):  # Hopper's table: its rows must come from Hopper's section of the report
+        hopper = ROBOT_REPORT.read_text().split("### Hopper-Torque-v1, α = 0.25")[1].split("###")[0]
+        assert all(line in hopper.splitlines() for line in quoted[2:])
+
+
+def test_robot_interim_numbers_come_from_the_report():
+    """The interim report's run count, wall time, claims and differences, as the README quotes them."""
+    report = ROBOT_REPORT.read_text()
+    prov = json.loads((RESULTS / "mujoco-interim" / "provenance.json").read_text())
+    assert report.startswith(f"# {prov['title']}\n\n**Interim report: {prov['runs']} of the suite's ")
+    assert f"it covers: {prov['runs']} of {prov['suite_runs']}." in README
+    assert f"add up to\n{prov['run_wall_s'] / 3600:.1f} h of their own wall time" in README
+    for phrase in ("Hopper-Torque-v1 (α = 0.25, RCPO ✓, do-nothing ✓): RCPO − do-nothing +2564 [+1881, +3246]",
+                   "RCPO − do-nothing +1696 [+928.3, +2463] (p = 0.0143)",
+                   "RCPO − do-nothing +3850 [+1412, +6288] (p = 0.0355)",
+                   "RCPO − do-nothing +18.8 [+1.714, +35.88] (p = 0.0749)",
+                   "RCPO − do-nothing +0.04061 [-0.1597, +0.2409] (p = 0.633)",
+                   "vs fixed-10-lagrangian 729.5 [361.3, 1098] (n = 5), difference +1832 [+1359, +2305]",
+                   "feasible (✓) on 3 of 6 tasks", "feasible (✓) on 5 of 6 tasks: Ant-Torque-v1 ✗",
+                   "Met on 3 of 6 robots: Walker2d, Humanoid, HalfCheetah. By policy alone: stochastic 3 of 6, "
+                   "mean action 4 of 6."):  # fmt: skip
+        assert phrase in report, phrase
+    for phrase in ("Hopper +2564 [+1881, +3246] (p = 0.00238)", "+1696 [+928.3, +2463] (p = 0.0143)",
+                   "+3850 [+1412, +6288] (p = 0.0355)", "+18.8 [+1.714, +35.88]", "(p = 0.0749)",
+                   "+0.04061 [-0.1597, +0.2409] (p = 0.633)", "+1832 [+1359, +2305]",
+                   "ends feasible (✓) on 3 of 6 robots", "is feasible on 5 of 6, all but Ant",
+                   "floors on 3 of 6 robots** (4 of 6 with the mean action)"):  # fmt: skip
+        assert phrase in README, phrase
 
 
 def test_gridworld_table_matches_the_suite_summary():
@@ -311,9 +352,20 @@ def test_robot_wall_times_are_those_of_the_committed_runs():
         if m["status"] == "complete":
             walls.setdefault(path.parts[-4].split("-")[0], []).append(m["wall_s"])
     assert quoted == {robot: (round(min(w)), round(max(w))) for robot, w in walls.items()}
-    # The estimate for the other 50 runs per robot: each at its robot's mean unconstrained wall time.
-    hours = sum(50 * sum(w) / len(w) for w in walls.values()) / 3600
-    assert f"about {round(hours)} hours of one core (50 runs" in README, hours
+    # The estimate for the runs the interim report lacks: each at its robot's mean unconstrained wall time there.
+    from benchmark.suite import load_suite
+
+    s = pd.read_csv(RESULTS / "mujoco-interim" / "summary.csv")
+    suite = pd.Series([c.task for c in load_suite(ROOT / "benchmark" / "suites" / "mujoco.toml").runs])
+    left = suite.value_counts() - s.groupby("task").size().reindex(suite.unique(), fill_value=0)
+    mean = s[s["label"] == "unconstrained"].groupby("task")["wall_s"].mean()
+    hours = (left * mean).sum() / 3600
+    assert (
+        f"the {left.sum()} runs left would take about {round(hours)} hours of one core, {round(hours / 2)} on" in README
+    )
+    walker = s[s["task"] == "Walker2d-Torque-v1"]
+    assert f"took up to {walker[walker['algo'] == 'fixed']['wall_s'].max():.0f} s per run" in README
+    assert f"unconstrained runs took {mean['Walker2d-Torque-v1']:.0f} s on average" in README
 
 
 def test_highway_rcpo_seeds_and_claims_come_from_the_committed_runs_and_report():

@@ -178,6 +178,7 @@ def test_report_names_damaged_failed_and_missing_runs_and_goes_on(runs, tmp_path
     assert sorted(r["status"] for r in left_out) == ["damaged", "damaged", "failed", "missing"]
     report = (tmp_path / "report" / "REPORT.md").read_text()
     assert all(r["run"] in report for r in left_out)
+    assert report.splitlines()[2].startswith("**Interim report: 1 of the suite's 5 runs are complete.**")
 
     # Rebuilt from its tables, the report is the same; with summary.csv cut short, it is refused and left alone.
     rebuilt = write_report(tmp_path / "report")
@@ -188,6 +189,14 @@ def test_report_names_damaged_failed_and_missing_runs_and_goes_on(runs, tmp_path
     with pytest.raises(ValueError, match=r"summary\.csv: 0 rows, provenance\.json records 1"):
         write_report(tmp_path / "report")
     assert (tmp_path / "report" / "REPORT.md").read_text() == report
+
+
+def test_only_a_report_of_part_of_its_suite_says_it_is_interim():
+    from benchmark.report.assemble import interim_notice
+
+    assert interim_notice({"suite": "s", "runs": 5, "suite_runs": 5}) == []
+    assert interim_notice({"runs": 5}) == [], "no suite given: nothing to be part of"
+    assert "2 of the suite's 5 runs" in interim_notice({"suite": "s", "runs": 2, "suite_runs": 5})[0]
 
 
 def test_a_table_cut_mid_row_is_refused_without_a_record(tmp_path):

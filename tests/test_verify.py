@@ -80,3 +80,20 @@ def test_bad_folders_are_refused(committed, tmp_path):
     (running / "manifest.json").write_text(json.dumps({**manifest, "status": "running"}))
     result = cli("verify", str(running))
     assert result.returncode == 2 and "status 'running'; only a complete run can be verified" in result.stderr
+
+
+def test_a_run_of_another_or_an_unknown_cpu_capability_is_noted():
+    here = {"cpu": {"model": "x", "torch_capability": "AVX2"}}
+    assert verify.cpu_note(here, here) is None
+    assert verify.cpu_note({"cpu": {"torch_capability": "AVX512"}}, here) == (
+        "made on CPU capability AVX512, re-made on AVX2: float rounding differs between them"
+    )
+    assert "recorded no CPU capability (this one ran on AVX2)" in verify.cpu_note({}, here)
+
+
+def test_a_run_records_its_cpu(committed):
+    from benchmark.store import read_manifest
+
+    cpu = read_manifest(committed)["cpu"]
+    assert cpu["torch_capability"] in {"DEFAULT", "VSX", "Z VECTOR", "NO AVX", "AVX2", "AVX512", "SVE256"}
+    assert cpu["model"], "the CPU model name (/proc/cpuinfo, or platform.processor())"

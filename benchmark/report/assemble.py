@@ -79,8 +79,10 @@ def protocol(result: ResultSet) -> list[str]:
         )
         lines.append(f"- {heads[kind]}, `{t['folder']}`, {t['runs']} runs): {per_task}; {shared}.")
     if p.get("runs"):
+        # Older provenance records have no CPU capabilities: a committed report rebuilt from them stays as it was.
+        cpu = f"torch CPU capability {', '.join(p['cpu_capabilities'])}; " if p.get("cpu_capabilities") else ""
         lines.append(
-            f"- Provenance: commit {', '.join(p['commits'])}; {', '.join(p['platforms'])}; Python "
+            f"- Provenance: commit {', '.join(p['commits'])}; {', '.join(p['platforms'])}; {cpu}Python "
             f"{', '.join(p['python'])}; {p['threads_per_run']} torch thread(s) per run. Runs from {p['first_start']} "
             f"to {p['last_end']} (UTC); the runs' own wall times add up to {p['run_wall_s'] / 3600:.2f} h."
         )
@@ -97,6 +99,19 @@ def _span(values) -> str:
     if values == list(range(values[0], values[-1] + 1)) and len(values) > 2:
         return f"{values[0]}–{values[-1]}"
     return ", ".join(map(str, values))
+
+
+def interim_notice(provenance: dict) -> list[str]:
+    """A bold warning under the title when the report covers only part of its suite (a sweep still under way)."""
+    runs, total = provenance.get("runs"), provenance.get("suite_runs")
+    if not provenance.get("suite") or runs == total:
+        return []
+    return [
+        f"**Interim report: {runs} of the suite's {total} runs are complete.** Every table, claim and figure below "
+        "covers those runs only; a method with no complete run is missing from them, and the numbers of one with "
+        "fewer seeds than the suite's will change as the rest arrive.",
+        "",
+    ]
 
 
 def write_report(
@@ -149,7 +164,8 @@ def write_report(
     md.write_text(tables)
     tex.write_text(latex_tables(result))
     figs = figures(result, out / "figures")
-    report = [f"# {title}", "", "## Protocol", "", *protocol(result), "", "## Tables", ""]
+    report = [f"# {title}", "", *interim_notice(result.provenance), "## Protocol", "", *protocol(result), ""]
+    report += ["## Tables", ""]
     report += [tables, *integrity.report_section(result.summary, result.provenance)]
     beside = paper.side_by_side(result.summary)
     if beside:

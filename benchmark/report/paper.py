@@ -108,7 +108,8 @@ def _rows(paper_rows: dict, labels: set[str]) -> list[tuple[str, tuple[float, fl
 def side_by_side(summary: pd.DataFrame) -> list[str]:
     """Markdown lines: per robot of `TABLE2` in ``summary`` (at α = 0.25), the paper's row beside ours; else [].
 
-    Our rows the paper has no number for (an RCPO variant, do-nothing) are shown with "—" in its columns.
+    Our rows the paper has no number for (an RCPO variant, do-nothing) are shown with "—" in its columns; a paper
+    row of which ``summary`` holds no complete run (a sweep still under way) says so in ours.
     """
     lines: list[str] = []
     s, deterministic = _at_paper_limit(summary)
@@ -125,7 +126,7 @@ def side_by_side(summary: pd.DataFrame) -> list[str]:
             g = t[t["label"] == label]
             torque, reward = (f"{x:g}" for x in paper_cells) if paper_cells else ("—", "—")
             if g.empty:
-                ours = ["not run"] * (3 if deterministic else 2)
+                ours = ["no complete run"] * (3 if deterministic else 2)
                 cells = [label, torque, ours[0], reward, *ours[1:], "0"]
             else:
                 cells = [label, torque, _cell(g["final_constraint"], 100), reward, _cell(g["final_return"])]
