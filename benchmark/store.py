@@ -323,6 +323,11 @@ def cpu_info() -> dict[str, str | None]:
     return {"model": model, "torch_capability": torch.backends.cpu.get_cpu_capability()}
 
 
+def cpu_capability(manifest: dict[str, Any]) -> str | None:
+    """The torch CPU capability a run's manifest records (`cpu_info`), or None if it predates the record."""
+    return (manifest.get("cpu") or {}).get("torch_capability")
+
+
 def environment_info() -> dict[str, Any]:
     """Package versions, python, platform and CPU (`cpu_info`), for the manifest."""
     versions = {}

@@ -20,7 +20,7 @@ import pandas as pd
 
 import tasks
 from benchmark.config import RunConfig
-from benchmark.store import read_manifest
+from benchmark.store import cpu_capability, read_manifest
 
 TIMING = ("wall_s",)  # the one value two runs of one config may differ in
 
@@ -96,7 +96,7 @@ def cpu_note(committed: dict[str, Any], remade: dict[str, Any]) -> str | None:
     torch's kernels reduce with the CPU's vector width, so one seed gives numbers that differ in the 8th digit (and
     then diverge) between, say, AVX-512 and AVX2 (`benchmark.store.cpu_info`, `tests/test_golden.py`).
     """
-    was, now = ((m.get("cpu") or {}).get("torch_capability") for m in (committed, remade))
+    was, now = cpu_capability(committed), cpu_capability(remade)
     if was is None:
         return f"the committed run recorded no CPU capability (this one ran on {now}): if they differ, so do floats"
     if was != now:

@@ -154,8 +154,8 @@ def test_fast_observation_equals_highway_env(overrides, states):
 def test_fast_observation_at_the_perception_distance():
     """Vehicles on the 200 m circle where the vectorised norm and numpy's 1-D norm round to different sides.
 
-    Whether they ever do depends on the CPU: numpy's 1-D norm goes through BLAS, whose kernel (FMA or not) is chosen
-    for the CPU. On an AVX2-only AMD EPYC (Zen 1) none of the 20,000 positions is disputed; there the test checks the
+    Whether they ever do depends on the CPU: numpy's 1-D norm goes through BLAS, whose kernel is chosen for the CPU.
+    On an AVX2-only AMD EPYC (Zen 1) none of the 20,000 positions is disputed; there the test checks the
     20 positions nearest the circle instead, which the fast observation must still see as highway-env does.
     """
     env = CollisionEnv(config={"observation": {"see_behind": True}})
@@ -169,8 +169,9 @@ def test_fast_observation_at_the_perception_distance():
     vectorised = np.sqrt(delta[:, 0] * delta[:, 0] + delta[:, 1] * delta[:, 1]) < distance
     exact = np.array([np.linalg.norm(p - ego.position) < distance for p in positions])
     disputed = positions[vectorised != exact][:20]
-    nearest = positions[np.argsort(np.abs(np.linalg.norm(delta, axis=1) - distance))[:20]]
-    assert len(disputed) >= 5 or np.abs(np.linalg.norm(nearest - ego.position, axis=1) - distance).max() < 1e-9
+    off = np.abs(np.linalg.norm(delta, axis=1) - distance)
+    nearest = positions[np.argsort(off)[:20]]
+    assert len(disputed) >= 5 or np.sort(off)[:20].max() < 1e-9
     for position in disputed if len(disputed) >= 5 else nearest:
         highway.road.vehicles = [ego, Vehicle(highway.road, position)]
         assert np.array_equal(highway.observation_type.observe(), reference.observe())

@@ -15,6 +15,7 @@ import pandas as pd
 
 from benchmark import aggregate
 from benchmark.aggregate import is_tabular
+from benchmark.store import cpu_capability
 
 FRONTIER_POINTS = 30
 
@@ -84,8 +85,8 @@ def provenance(root: Path, hashes: set[str] | None = None) -> dict:
         "runs": len(manifests),
         "commits": sorted({f"{m.get('commit')}{' (dirty)' if m.get('dirty') else ''}" for m in manifests}),
         "platforms": sorted({m.get("platform", "?") for m in manifests}),
-        # Manifests written before the CPU was recorded count as "?": their runs' capability is unknown.
-        "cpu_capabilities": sorted({(m.get("cpu") or {}).get("torch_capability") or "unrecorded" for m in manifests}),
+        # Manifests written before the CPU was recorded count as "unrecorded": their runs' capability is unknown.
+        "cpu_capabilities": sorted({cpu_capability(m) or "unrecorded" for m in manifests}),
         "python": sorted({m.get("python", "?") for m in manifests}),
         "threads_per_run": sorted({m.get("threads") for m in manifests}),
         "packages": manifests[0].get("packages", {}),
