@@ -18,6 +18,8 @@ PYTHON ?= $(shell for p in python3.12 $$($(UV) python find 3.12 2>/dev/null) \
 	$$(ls -d $(PYENV_VERSIONS)/3.12*/bin/python3.12 2>/dev/null | sort -rV); do \
 	"$$p" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 12))' 2>/dev/null && { command -v "$$p"; break; }; done)
 WORKERS ?= 2
+# pytest-xdist processes for make test (auto: one per core); the tests' own sweeps start their workers beside them.
+TEST_WORKERS ?= auto
 
 RCPO := $(PY) -m benchmark
 CI_RUNS := .cache/compare-ci
@@ -58,11 +60,11 @@ demo: $(STAMP)
 	@cat results/demo/tables.md
 
 test: $(STAMP) lint compare-ci
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal
 
 # The edit loop's tier: what is marked slow (learning checks) or e2e (sweeps, end-to-end runs) waits for make test.
 test-fast: $(STAMP) lint
-	$(PY) -m pytest -q -m "not slow and not e2e"
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal -m "not slow and not e2e"
 
 # Fresh runs every time: reusing finished runs by config hash would compare old code with the reference.
 compare-ci: $(STAMP)

@@ -146,11 +146,14 @@ class RayExecutor(cf.Executor):
             if address:
                 ray.init(address=address, log_to_driver=False)
             else:
+                # Ray starts workers at niceness 15; the local instance's workers are the sweep itself, so they
+                # run at normal priority like LocalExecutor's (at 15 they starve beside any other busy process).
                 ray.init(
                     num_cpus=workers or os.cpu_count(),
                     include_dashboard=False,
                     log_to_driver=False,
                     _node_ip_address="127.0.0.1",
+                    _system_config={"worker_niceness": 0},
                 )
         self._remote = ray.remote(num_cpus=1, max_retries=0)(_ray_call)
 

@@ -1,6 +1,9 @@
 """Shared test set-up: a bytecode cache folder for subprocesses, one torch thread, the repo root."""
 
+import contextlib
+import io
 import os
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -17,3 +20,21 @@ def _one_thread():
     import torch
 
     torch.set_num_threads(1)
+
+
+def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """``rcpo-bench ARGS`` through `benchmark.cli.main` in this process, with its exit code, stdout and stderr.
+
+    The same code as the console script, without a new interpreter: a subprocess would import torch again (about
+    6 s of CPU each on the 2-core machine). `test_cli.test_the_console_entry_point_runs_as_a_module` keeps one true
+    ``python -m benchmark`` subprocess; sweeps still run their runs in spawned worker processes.
+    """
+    from benchmark.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.chdir(cwd or os.getcwd()), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(list(args))
+        except SystemExit as e:  # argparse's usage errors exit; main returns every other code
+            code = e.code if isinstance(e.code, int) else 1
+    return subprocess.CompletedProcess(["rcpo-bench", *args], code, out.getvalue(), err.getvalue())

@@ -9,12 +9,20 @@ import pytest
 
 from baselines.registry import learned
 from benchmark.config import ConfigError, parse_sets, resolve
+from tests.conftest import cli
 
 TASK = "GridWorld-MarsRover-v0"
 
 
-def cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True, text=True, cwd=cwd)
+def test_the_console_entry_point_runs_as_a_module():
+    # The one true subprocess (the other tests call main in-process): `python -m benchmark` passes main's exit
+    # code and its one-line error to the shell.
+    res = subprocess.run(
+        [sys.executable, "-m", "benchmark", "run", "GridWorld-MarsRovr-v0", "rcpo"], capture_output=True, text=True
+    )
+    lines = res.stderr.splitlines()
+    assert res.returncode == 2 and len(lines) == 1, res.stderr
+    assert lines[0].startswith("rcpo-bench: error: unknown task 'GridWorld-MarsRovr-v0'; did you mean GridWorld-Mars")
 
 
 @pytest.mark.e2e

@@ -1,7 +1,6 @@
 """`rcpo-bench compare`: verdicts on synthetic result sets with known answers, and the CI check on real runs."""
 
-import subprocess
-import sys
+import re
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +10,7 @@ import scipy.stats
 
 from benchmark.aggregate import SUMMARY_COLUMNS, write_csv
 from benchmark.compare import compare, render
+from tests.conftest import cli
 from tests.test_report import summary_rows
 
 REPO = Path(__file__).resolve().parent.parent
@@ -98,37 +98,34 @@ def test_zero_spread_is_unchanged_when_tied_and_never_significant_otherwise():
     assert "1 differs (no spread)" in render(outcome)
 
 
-def _cli(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True, text=True, cwd=REPO)
-
-
 def test_cli_compares_the_reference_with_itself():
-    res = _cli("compare", str(REFERENCE), str(REFERENCE))
+    res = cli("compare", str(REFERENCE), str(REFERENCE))
     assert res.returncode == 0, res.stdout + res.stderr
     assert "0 regressed" in res.stdout and res.stdout.rstrip().endswith("result: PASS")
 
 
 def test_cli_rejects_a_missing_folder(tmp_path):
-    res = _cli("compare", str(tmp_path / "nope"), str(REFERENCE))
+    res = cli("compare", str(tmp_path / "nope"), str(REFERENCE))
     assert res.returncode == 2 and "does not exist" in res.stderr
 
 
 @pytest.mark.e2e
 def test_a_broken_multiplier_fails_against_the_reference(tmp_path):
-    # λ learning rate 0: RCPO never penalises the rocks, so at α = 0.01 its final J_C ≈ 1.
+    # λ learning rate 0: RCPO never penalises the rocks, so at α = 0.01 its final J_C ≈ 1 (0.99985 on seeds 0-2,
+    # spread 3e-5): two seeds, one round of the two workers, are far past significance.
     suite = tmp_path / "broken.toml"
     suite.write_text(
         (REPO / "benchmark/suites/compare-ci.toml").read_text().split("[algorithms.rcpo]")[0]
         + "[algorithms.rcpo]\nlimit = [0.01]\nmultiplier_lr = 0.0\n"
     )
-    suite.write_text(suite.read_text().replace("seeds = 4", "seeds = 3"))
-    res = _cli("sweep", str(suite), "--workers", "2", "--out", str(tmp_path / "runs"))
+    suite.write_text(re.sub(r"(?m)^seeds = \d+$", "seeds = 2", suite.read_text()))
+    res = cli("sweep", str(suite), "--workers", "2", "--out", str(tmp_path / "runs"))
     assert res.returncode == 0, res.stderr
     base = pd.read_csv(REFERENCE / "summary.csv")
     base = base[(base["label"] == "rcpo") & (base["limit"] == 0.01)]
     write_csv(base, tmp_path / "summary.csv")
     (tmp_path / "base").mkdir()
     (tmp_path / "summary.csv").rename(tmp_path / "base" / "summary.csv")
-    res = _cli("compare", str(tmp_path / "base"), str(tmp_path / "runs"))
+    res = cli("compare", str(tmp_path / "base"), str(tmp_path / "runs"))
     assert res.returncode == 1, res.stdout + res.stderr
     assert "FAIL: GridWorld-MarsRover-v0 α=0.01 rcpo: feasibility lost" in res.stdout

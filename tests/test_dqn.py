@@ -139,9 +139,10 @@ def test_short_dqn_run_on_highway(task_id, tmp_path):
     from benchmark.config import resolve
     from benchmark.runner import run
 
-    cfg = resolve(task_id, "rcpo", {"steps": 400, "period": 100, "learning_starts": 100, "eval_episodes": 2})
+    # highway-env simulates about 12 policy steps a second here: 200 steps are 4 periods of 50, TD steps from 50 on.
+    cfg = resolve(task_id, "rcpo", {"steps": 200, "period": 50, "learning_starts": 50, "eval_episodes": 2})
     manifest = run(cfg, tmp_path, progress=None)
-    assert manifest["status"] == "complete" and manifest["env_steps"] == 400
+    assert manifest["status"] == "complete" and manifest["env_steps"] == 200
     metrics = pd.read_csv(next(tmp_path.rglob("metrics.csv")))
     assert len(metrics) == 4 and metrics["td_loss"].iloc[1:].notna().all()
     evals = pd.read_csv(next(tmp_path.rglob("eval.csv")))

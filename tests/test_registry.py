@@ -50,9 +50,9 @@ def test_costs_finite_non_negative(task_id):
 def test_seeded_rollouts_identical(task_id):
     a = rollout(tasks.make(task_id), seed=11)
     b = rollout(tasks.make(task_id), seed=11)
-    c = rollout(tasks.make(task_id), seed=12)
+    c = rollout(tasks.make(task_id), seed=12, steps=30)  # another seed differs within its first steps
     assert a == b
-    assert a != c
+    assert a[: len(c)] != c
 
 
 @pytest.mark.parametrize("task_id", TASK_IDS)

@@ -19,7 +19,7 @@ from benchmark.store import read_manifest, run_dir, write_json_atomic
 from benchmark.suite import load_suite
 from benchmark.sweep import Progress, plan, run_sweep
 from tasks.mujoco import ROBOTS
-from tests.conftest import ROOT
+from tests.conftest import ROOT, cli
 
 TINY = """
 name = "tiny"
@@ -38,10 +38,6 @@ def write_suite(tmp_path, seeds=2, extra="", name="suite.toml", steps=2048):
     path = tmp_path / name
     path.write_text(TINY.format(seeds=seeds, extra=extra, steps=steps))
     return path
-
-
-def cli(*args):
-    return subprocess.run([sys.executable, "-m", "benchmark", *args], capture_output=True, text=True)
 
 
 def quiet():

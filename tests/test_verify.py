@@ -8,7 +8,8 @@ import pytest
 
 from benchmark import verify
 from benchmark.store import file_records
-from tests.test_cli import TASK, cli
+from tests.conftest import cli
+from tests.test_cli import TASK
 
 
 @pytest.fixture(scope="module")
