@@ -25,9 +25,10 @@ def _one_thread():
 def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     """``rcpo-bench ARGS`` through `benchmark.cli.main` in this process, with its exit code, stdout and stderr.
 
-    The same code as the console script, without a new interpreter: a subprocess would import torch again (about
-    6 s of CPU each on the 2-core machine). `test_cli.test_the_console_entry_point_runs_as_a_module` keeps one true
-    ``python -m benchmark`` subprocess; sweeps still run their runs in spawned worker processes.
+    The same code as the console script, without a new interpreter: a subprocess would import torch again
+    (``python -c "import torch"``: 8.3 s of CPU on the AVX2 2-core VM, beside a sweep).
+    `test_cli.test_the_console_entry_point_runs_as_a_module` keeps one true ``python -m benchmark`` subprocess;
+    sweeps still run their runs in spawned worker processes.
     """
     from benchmark.cli import main
 
