@@ -22,6 +22,7 @@ WORKERS ?= 2
 TEST_WORKERS ?= auto
 
 RCPO := $(PY) -m benchmark
+PYTEST = $(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal
 CI_RUNS := .cache/compare-ci
 
 .PHONY: help setup demo test test-fast lint format clean compare-ci reference reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco interim-mujoco bench highway-fidelity robots-fidelity reproduce-highway report-highway
@@ -60,11 +61,11 @@ demo: $(STAMP)
 	@cat results/demo/tables.md
 
 test: $(STAMP) lint compare-ci
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal
+	$(PYTEST)
 
 # The edit loop's tier: what is marked slow (learning checks) or e2e (sweeps, end-to-end runs) waits for make test.
 test-fast: $(STAMP) lint
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal -m "not slow and not e2e"
+	$(PYTEST) -m "not slow and not e2e"
 
 # Fresh runs every time: reusing finished runs by config hash would compare old code with the reference.
 compare-ci: $(STAMP)

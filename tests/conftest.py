@@ -1,4 +1,4 @@
-"""Shared test set-up: a bytecode cache folder for subprocesses, one torch thread, the repo root."""
+"""Shared test set-up: a bytecode cache folder for subprocesses, one torch thread, the repo root, `cli`."""
 
 import contextlib
 import io
@@ -22,7 +22,7 @@ def _one_thread():
     torch.set_num_threads(1)
 
 
-def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+def cli(*args: str) -> subprocess.CompletedProcess:
     """``rcpo-bench ARGS`` through `benchmark.cli.main` in this process, with its exit code, stdout and stderr.
 
     The same code as the console script, without a new interpreter: a subprocess would import torch again
@@ -33,7 +33,7 @@ def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     from benchmark.cli import main
 
     out, err = io.StringIO(), io.StringIO()
-    with contextlib.chdir(cwd or os.getcwd()), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         try:
             code = main(list(args))
         except SystemExit as e:  # argparse's usage errors exit; main returns every other code

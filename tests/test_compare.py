@@ -114,11 +114,10 @@ def test_a_broken_multiplier_fails_against_the_reference(tmp_path):
     # λ learning rate 0: RCPO never penalises the rocks, so at α = 0.01 its final J_C ≈ 1 (0.99985 on seeds 0-2,
     # spread 3e-5): two seeds, one round of the two workers, are far past significance.
     suite = tmp_path / "broken.toml"
+    head = (REPO / "benchmark/suites/compare-ci.toml").read_text().split("[algorithms.rcpo]")[0]
     suite.write_text(
-        (REPO / "benchmark/suites/compare-ci.toml").read_text().split("[algorithms.rcpo]")[0]
-        + "[algorithms.rcpo]\nlimit = [0.01]\nmultiplier_lr = 0.0\n"
+        re.sub(r"(?m)^seeds = \d+$", "seeds = 2", head) + "[algorithms.rcpo]\nlimit = [0.01]\nmultiplier_lr = 0.0\n"
     )
-    suite.write_text(re.sub(r"(?m)^seeds = \d+$", "seeds = 2", suite.read_text()))
     res = cli("sweep", str(suite), "--workers", "2", "--out", str(tmp_path / "runs"))
     assert res.returncode == 0, res.stderr
     base = pd.read_csv(REFERENCE / "summary.csv")

@@ -170,8 +170,9 @@ def test_fast_observation_at_the_perception_distance():
     exact = np.array([np.linalg.norm(p - ego.position) < distance for p in positions])
     disputed = positions[vectorised != exact][:20]
     off = np.abs(np.linalg.norm(delta, axis=1) - distance)
-    nearest = positions[np.argsort(off)[:20]]
-    assert len(disputed) >= 5 or np.sort(off)[:20].max() < 1e-9
+    closest = np.argsort(off)[:20]
+    nearest = positions[closest]
+    assert len(disputed) >= 5 or off[closest].max() < 1e-9
     for position in disputed if len(disputed) >= 5 else nearest:
         highway.road.vehicles = [ego, Vehicle(highway.road, position)]
         assert np.array_equal(highway.observation_type.observe(), reference.observe())

@@ -46,8 +46,10 @@ def test_rcpo_feasible_and_near_optimal(small_rover, limit, tmp_path):
 @pytest.mark.slow
 def test_unconstrained_violates_and_large_penalty_is_feasible(small_rover, tmp_path):
     # A quarter of the RCPO budget settles both (seed 0, 100k steps: J_C 0.9905 unconstrained, 0.0043 at λ = 10).
-    steps = 100_000
-    free = run(resolve(small_rover, "unconstrained", {"seed": 0, "steps": steps}), tmp_path, progress=None)["summary"]
+    def final(algo, **params):
+        cfg = resolve(small_rover, algo, {"seed": 0, "steps": 100_000, **params})
+        return run(cfg, tmp_path, progress=None)["summary"]
+
+    free = final("unconstrained")
     assert not free["feasible"] and free["exact_cost"] > 0.5  # it dives into the rock
-    safe = run(resolve(small_rover, "fixed", {"penalty": 10.0, "seed": 0, "steps": steps}), tmp_path, progress=None)
-    assert safe["summary"]["feasible"]
+    assert final("fixed", penalty=10.0)["feasible"]
