@@ -95,13 +95,38 @@ def test_robot_report_rows_the_readme_quotes_are_the_report_s(header):
     """The README's multiplier, floor and Hopper tables are rows of results/mujoco/REPORT.md, copied as they are."""
     report = ROBOT_REPORT.read_text().splitlines()
     lines = README.splitlines()
-    start = next(i for i, line in enumerate(lines) if line.startswith(header))
-    end = next(i for i in range(start, len(lines)) if not lines[i].startswith("|"))
-    quoted = lines[start:end]
-    assert len(quoted) > 2 and all(line in report for line in quoted), f"README rows not in REPORT.md: {quoted}"
-    if header.startswith("| method"):  # Hopper's table: its rows must come from Hopper's section of the report
-        hopper = ROBOT_REPORT.read_text().split("### Hopper-Torque-v1, α = 0.25")[1].split("###")[0]
-        assert all(line in hopper.splitlines() for line in quoted[2:])
+    starts = [i for i, line in enumerate(lines) if line.startswith(header)]
+    for start in starts:
+        end = next(i for i in range(start, len(lines)) if not lines[i].startswith("|"))
+        quoted = lines[start:end]
+        assert len(quoted) > 2 and all(line in report for line in quoted), f"README rows not in REPORT.md: {quoted}"
+    if header.startswith("| method"):  # a robot's table: its rows come from that robot's section of the report
+        named = {}
+        for start in starts:  # the robot is the one the bullet above the table names
+            robot = re.match(r"- \*\*(\w+), ", lines[start - 2])[1]
+            end = next(i for i in range(start, len(lines)) if not lines[i].startswith("|"))
+            named[robot] = lines[start + 2 : end]
+        assert sorted(named) == ["Hopper", "Walker2d"]
+        for robot, quoted in named.items():
+            section = ROBOT_REPORT.read_text().split(f"### {robot}-Torque-v1, α = 0.25")[1].split("###")[0]
+            assert all(line in section.splitlines() for line in quoted), robot
+
+
+def test_walker2d_fixed_penalty_episode_lengths_come_from_the_committed_runs():
+    """The evaluation episode lengths the README quotes for Walker2d's λ = 10 and 100 penalties."""
+    runs = RESULTS / "mujoco" / "runs" / "Walker2d-Torque-v1"
+    ranges = []
+    for label in ("fixed-10", "fixed-100", "fixed-10-lagrangian"):
+        files = sorted((runs / label).glob("*/eval.csv"))
+        ev = pd.concat([pd.read_csv(f) for f in files])
+        ev = ev[ev["policy"] == "stochastic"]
+        assert len(files) == 5 and len(ev) == 50, label
+        ranges.append(f"{ev['length'].min()}–{ev['length'].max()}")
+    fall, fall100, stand = ranges
+    assert (
+        f"the\n    evaluation episodes last {fall} and {fall100} steps, against {stand} for `fixed-10-lagrangian`"
+        in README
+    )
 
 
 def test_robot_interim_numbers_come_from_the_report():
@@ -117,6 +142,7 @@ def test_robot_interim_numbers_come_from_the_report():
                    "RCPO − do-nothing +18.8 [+1.714, +35.88] (p = 0.0749)",
                    "RCPO − do-nothing +0.04061 [-0.1597, +0.2409] (p = 0.633)",
                    "vs fixed-10-lagrangian 729.5 [361.3, 1098] (n = 5), difference +1832 [+1359, +2305]",
+                   "vs fixed-10-lagrangian 1770 [1255, 2285] (n = 5), difference +81.48 [-598.5, +761.5] (p = 0.788)",
                    "feasible (✓) on 3 of 6 tasks", "feasible (✓) on 5 of 6 tasks: Ant-Torque-v1 ✗",
                    "Met on 3 of 6 robots: Walker2d, Humanoid, HalfCheetah. By policy alone: stochastic 3 of 6, "
                    "mean action 4 of 6."):  # fmt: skip
@@ -124,6 +150,7 @@ def test_robot_interim_numbers_come_from_the_report():
     for phrase in ("Hopper +2564 [+1881, +3246] (p = 0.00238)", "+1696 [+928.3, +2463] (p = 0.0143)",
                    "+3850 [+1412, +6288] (p = 0.0355)", "+18.8 [+1.714, +35.88]", "(p = 0.0749)",
                    "+0.04061 [-0.1597, +0.2409] (p = 0.633)", "+1832 [+1359, +2305]",
+                   "+81.48 [-598.5, +761.5] (p = 0.788, Welch's interval)",
                    "ends feasible (✓) on 3 of 6 robots", "is feasible on 5 of 6, all but Ant",
                    "floors on 3 of 6 robots** (4 of 6 with the mean action)"):  # fmt: skip
         assert phrase in README, phrase
@@ -366,6 +393,19 @@ def test_robot_wall_times_are_those_of_the_committed_runs():
     walker = s[s["task"] == "Walker2d-Torque-v1"]
     assert f"took up to {walker[walker['algo'] == 'fixed']['wall_s'].max():.0f} s per run" in README
     assert f"unconstrained runs took {mean['Walker2d-Torque-v1']:.0f} s on average" in README
+    # The slower VM's pace: Walker2d's fixed penalties split by the platform their manifests name.
+    slow: dict[bool, list[float]] = {True: [], False: []}
+    for path in (RESULTS / "mujoco" / "runs" / "Walker2d-Torque-v1").glob("fixed-*/*/manifest.json"):
+        m = json.loads(path.read_text())
+        if m["status"] == "complete":
+            slow["-v2771-" in m["platform"]].append(m["wall_s"])
+    on = {k: (len(v), sum(v) / len(v)) for k, v in slow.items()}
+    ratio = on[True][1] / mean["Walker2d-Torque-v1"]
+    assert (
+        f"its {on[True][0]} Walker2d fixed-penalty runs took {on[True][1]:.0f} s on average, against "
+        f"{on[False][1]:.0f} s for the {on[False][0]} run on the other VMs. At\nthat ratio to the unconstrained mean "
+        f"({ratio:.1f}×), the {left.sum()} runs left would take about {round(hours * ratio)} hours of one core there."
+    ) in README
 
 
 def test_highway_rcpo_seeds_and_claims_come_from_the_committed_runs_and_report():
