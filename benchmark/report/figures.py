@@ -58,6 +58,12 @@ def _band(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return stats.mean_interval(matrix, axis=0)
 
 
+# Legends sit beside their panel, not on it: a suite with a dozen methods (the robots' fixed-penalty sweep) would
+# otherwise cover the curves and points it labels. Each panel's figure is LEGEND_W inches wider to hold them.
+OUTSIDE = {"fontsize": 6, "loc": "upper left", "bbox_to_anchor": (1.02, 1.0), "borderaxespad": 0.0}
+LEGEND_W = 2.2
+
+
 def figures(result: ResultSet, out: Path) -> list[Path]:
     """Training curves and the fixed-penalty sweep in (constraint, return) space, per task; returns the files."""
     import warnings
@@ -91,7 +97,7 @@ def _curves_figure(plt, task, limits, c, fixed, result, logscale, out) -> list[P
     # the curves carried them have none, and their figures stay as they were.
     if (c["metric"] == "ep_length").any():
         rows.append(("ep_length", "episode length (training)"))
-    size = (5.2 * len(limits), 8.4 + 2.8 * (len(rows) - 3))  # 8.4 exactly for three rows: old figures unchanged
+    size = ((5.2 + LEGEND_W) * len(limits), 8.4 + 2.8 * (len(rows) - 3))
     fig, axes = plt.subplots(len(rows), len(limits), figsize=size, sharex=True, squeeze=False)
     for j, a in enumerate(limits):
         ca = c[c["limit"] == a]
@@ -130,9 +136,9 @@ def _curves_figure(plt, task, limits, c, fixed, result, logscale, out) -> list[P
         for i, (_, name) in enumerate(rows):
             axes[i, j].set_ylabel(name)
             axes[i, j].grid(alpha=0.3)
-        axes[1, j].legend(fontsize=6, ncol=2, loc="best")
+        axes[1, j].legend(**OUTSIDE)
         if axes[2, j].get_legend_handles_labels()[0]:  # no learned multiplier (a partial suite): no empty box
-            axes[2, j].legend(fontsize=7)
+            axes[2, j].legend(**OUTSIDE)
     fig.suptitle("Mean over seeds with 95% Student-t band (n seeds in the legend)", fontsize=9)
     fig.tight_layout()
     paths = _save(fig, out / f"curves-{task}")
@@ -155,7 +161,7 @@ def axis_showing(left: float, right: float, value: float, logscale: bool = False
 
 def _pareto_figure(plt, task, limits, t, fixed, result, logscale, out) -> list[Path]:
     rcol, ccol = return_column(t), constraint_column(t)
-    fig, axes = plt.subplots(1, len(limits), figsize=(5.2 * len(limits), 4.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(limits), figsize=((5.2 + LEGEND_W) * len(limits), 4.4), squeeze=False)
     frontier = result.oracle[(result.oracle["task"] == task) & (result.oracle["kind"] == "frontier")]
     for j, a in enumerate(limits):
         ax = axes[0, j]
@@ -215,7 +221,7 @@ def _pareto_figure(plt, task, limits, t, fixed, result, logscale, out) -> list[P
         ax.set_ylabel(f"{column_name(rcol)} (mean over seeds, 95% CI)")
         ax.set_title(f"{task}, α = {a:g}")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=6, loc="best")
+        ax.legend(**OUTSIDE)
     fig.tight_layout()
     paths = _save(fig, out / f"pareto-{task}")
     plt.close(fig)
