@@ -254,12 +254,14 @@ def cmd_verify(args) -> int:
     import tempfile
 
     from benchmark import verify
-    from benchmark.store import DamagedRun, StoreError, check_output_folder, git_state, run_dir
+    from benchmark.store import check_output_folder, git_state, run_dir
 
     try:
         cfg, manifest = verify.committed_config(args.run)
+        if args.record and Path(args.record).exists():  # refused now, not after the hour the run may take
+            verify.check_record(args.record)
         out = check_output_folder(args.out) if args.out else Path(tempfile.mkdtemp(prefix="rcpo-verify-"))
-    except (verify.NotARun, DamagedRun, StoreError) as e:
+    except ValueError as e:  # NotARun, DamagedRun, StoreError and a bad record are all ValueErrors
         return _fail(str(e))
     remade_dir = run_dir(out, cfg)
     if remade_dir.resolve() == args.run.resolve():

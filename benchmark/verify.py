@@ -114,7 +114,7 @@ def task_changed(cfg: RunConfig) -> str | None:
 
 
 RECORD_COLUMNS = ("run", "config_hash", "made_at", "remade_at", "remade_dirty", "verdict", "differences", "wall_s",
-                  "remade_wall_s", "remade_end_time")  # fmt: skip
+                  "remade_wall_s", "remade_end_time", "remade_platform", "remade_cpu")  # fmt: skip
 
 
 def record(path: Path, run: Path, committed: dict[str, Any], remade: dict[str, Any], found: list[str]) -> None:
@@ -129,6 +129,8 @@ def record(path: Path, run: Path, committed: dict[str, Any], remade: dict[str, A
     """
     path = Path(path)
     new = not path.exists()
+    if not new:
+        _upgrade(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("a", newline="") as f:
         w = csv.writer(f)
@@ -137,5 +139,34 @@ def record(path: Path, run: Path, committed: dict[str, Any], remade: dict[str, A
         w.writerow([
             Path(run).as_posix(), committed["config_hash"], committed.get("commit"), remade.get("commit"),
             remade.get("dirty"), "different" if found else "same", len(found), committed.get("wall_s"),
-            remade.get("wall_s"), remade.get("end_time"),
+            remade.get("wall_s"), remade.get("end_time"), remade.get("platform"), cpu_capability(remade),
         ])  # fmt: skip
+
+
+def check_record(path: Path) -> list[list[str]]:
+    """The rows of an existing record file, header first, checked before a run is re-made to be appended to it.
+
+    Raises:
+        ValueError: if the file's header is not `RECORD_COLUMNS` or a leading part of it (a record made before the
+            last columns existed), naming both.
+    """
+    with Path(path).open(newline="") as f:
+        rows = list(csv.reader(f))
+    header = tuple(rows[0]) if rows else ()
+    if not header or header != RECORD_COLUMNS[: len(header)]:
+        raise ValueError(f"{path}: header {list(header)} is not a verification record's {list(RECORD_COLUMNS)}")
+    return rows
+
+
+def _upgrade(path: Path) -> None:
+    """Rewrite a record made before its last columns existed with today's header, those cells left empty.
+
+    Where an older row was re-made (the platform, the CPU) was not written down, so it stays unknown, not guessed.
+    """
+    rows = check_record(path)
+    if tuple(rows[0]) == RECORD_COLUMNS:
+        return
+    header = rows[0]
+    pad = [""] * (len(RECORD_COLUMNS) - len(header))
+    with path.open("w", newline="") as f:
+        csv.writer(f).writerows([list(RECORD_COLUMNS), *(row + pad for row in rows[1:])])

@@ -422,3 +422,9 @@ def test_the_commits_the_robot_runs_pool_are_verified():
     assert any(made <= commits for commits in same), f"commits {made} not all verified at one checkout: {same}"
     for run in record["run"]:  # each verified run is a committed one of the set
         assert (ROOT / run / "manifest.json").exists(), run
+    # A run of the AVX2-only VM re-made on one: the same code and CPU kind give the same numbers across sessions.
+    slow = record[record["remade_platform"].fillna("").str.contains("-v2771-") & (record["remade_cpu"] == "AVX2")]
+    made_there = [
+        r for r in slow["run"] if "-v2771-" in json.loads((ROOT / r / "manifest.json").read_text())["platform"]
+    ]
+    assert made_there == ["results/mujoco/runs/Walker2d-Torque-v1/fixed-10/a588b103c9-s0"]

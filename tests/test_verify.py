@@ -81,6 +81,29 @@ def test_bad_folders_are_refused(committed, tmp_path):
     (running / "manifest.json").write_text(json.dumps({**manifest, "status": "running"}))
     result = cli("verify", str(running))
     assert result.returncode == 2 and "status 'running'; only a complete run can be verified" in result.stderr
+    bad = tmp_path / "bad.csv"
+    bad.write_text("run,verdict\n")  # refused before the run is re-made, not after
+    result = cli("verify", str(committed), "--out", str(tmp_path / "remade"), "--record", str(bad))
+    assert result.returncode == 2 and "header ['run', 'verdict'] is not a verification record's" in result.stderr
+    assert not (tmp_path / "remade").exists()
+
+
+def test_a_record_made_before_the_platform_columns_is_upgraded_in_place(tmp_path):
+    old = verify.RECORD_COLUMNS[:-2]
+    path = tmp_path / "verified.csv"
+    path.write_text(
+        ",".join(old) + "\n" + ",".join(["r0", "h0", "a", "b", "False", "same", "0", "1.5", "2.5", "t"]) + "\n"
+    )
+    committed = {"config_hash": "h1", "commit": "a", "wall_s": 3.0}
+    remade = {"commit": "c", "dirty": False, "wall_s": 4.0, "end_time": "t1", "platform": "Linux-x",
+              "cpu": {"torch_capability": "AVX2"}}  # fmt: skip
+    verify.record(path, tmp_path / "r1", committed, remade, [])
+    table = pd.read_csv(path, dtype=str, keep_default_na=False)
+    assert list(table.columns) == list(verify.RECORD_COLUMNS)
+    assert table[["run", "remade_platform", "remade_cpu"]].values.tolist() == [
+        ["r0", "", ""],  # not written down then: unknown, not guessed
+        [(tmp_path / "r1").as_posix(), "Linux-x", "AVX2"],
+    ]
 
 
 def test_a_run_of_another_or_an_unknown_cpu_capability_is_noted():
