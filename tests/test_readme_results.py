@@ -2,6 +2,7 @@
 
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -9,7 +10,7 @@ import pytest
 
 from benchmark import stats
 from benchmark.methods import MARKS, method_rows
-from tests.conftest import ROOT
+from tests.conftest import AVX2_VM, ROOT
 
 README = (ROOT / "README.md").read_text()
 RESULTS = ROOT / "results"
@@ -30,6 +31,12 @@ def readme_table(header: str) -> list[list[str]]:
         rows.append([c.strip() for c in line.strip().strip("|").split("|")])
     assert rows, f"README table {header!r} is empty"
     return rows
+
+
+def complete_manifests(pattern: str) -> list[tuple[Path, dict]]:
+    """The (path, manifest) of every complete committed robot run whose manifest matches ``pattern``."""
+    found = ((p, json.loads(p.read_text())) for p in sorted((RESULTS / "mujoco" / "runs").glob(pattern)))
+    return [(p, m) for p, m in found if m["status"] == "complete"]
 
 
 def readme_lines(first: str, second: str) -> str:
@@ -93,23 +100,20 @@ ROBOT_REPORT = RESULTS / "mujoco-interim" / "REPORT.md"
 )
 def test_robot_report_rows_the_readme_quotes_are_the_report_s(header):
     """The README's multiplier, floor and Hopper tables are rows of results/mujoco/REPORT.md, copied as they are."""
-    report = ROBOT_REPORT.read_text().splitlines()
+    report = ROBOT_REPORT.read_text()
     lines = README.splitlines()
-    starts = [i for i, line in enumerate(lines) if line.startswith(header)]
-    for start in starts:
+    tables = {}  # first line -> the table's lines
+    for start in (i for i, line in enumerate(lines) if line.startswith(header)):
         end = next(i for i in range(start, len(lines)) if not lines[i].startswith("|"))
-        quoted = lines[start:end]
-        assert len(quoted) > 2 and all(line in report for line in quoted), f"README rows not in REPORT.md: {quoted}"
+        tables[start] = quoted = lines[start:end]
+        assert len(quoted) > 2 and all(line in report.splitlines() for line in quoted), f"not in REPORT.md: {quoted}"
     if header.startswith("| method"):  # a robot's table: its rows come from that robot's section of the report
-        named = {}
-        for start in starts:  # the robot is the one the bullet above the table names
-            robot = re.match(r"- \*\*(\w+), ", lines[start - 2])[1]
-            end = next(i for i in range(start, len(lines)) if not lines[i].startswith("|"))
-            named[robot] = lines[start + 2 : end]
+        # The robot is the one the bullet above the table names.
+        named = {re.match(r"- \*\*(\w+), ", lines[start - 2])[1]: quoted[2:] for start, quoted in tables.items()}
         assert sorted(named) == ["Hopper", "Walker2d"]
-        for robot, quoted in named.items():
-            section = ROBOT_REPORT.read_text().split(f"### {robot}-Torque-v1, α = 0.25")[1].split("###")[0]
-            assert all(line in section.splitlines() for line in quoted), robot
+        for robot, rows in named.items():
+            section = report.split(f"### {robot}-Torque-v1, α = 0.25")[1].split("###")[0].splitlines()
+            assert all(line in section for line in rows), robot
 
 
 def test_walker2d_fixed_penalty_episode_lengths_come_from_the_committed_runs():
@@ -374,10 +378,8 @@ def test_robot_wall_times_are_those_of_the_committed_runs():
     sentence = re.search(r"The committed unconstrained runs \(1M steps.*?\(`wall_s`", README, re.S)[0]
     quoted = {robot: (int(a), int(b)) for robot, a, b in re.findall(r"(\w+) (\d+)–(\d+) s", sentence)}
     walls: dict[str, list[float]] = {}
-    for path in (RESULTS / "mujoco" / "runs").glob("*/unconstrained/*/manifest.json"):
-        m = json.loads(path.read_text())
-        if m["status"] == "complete":
-            walls.setdefault(path.parts[-4].split("-")[0], []).append(m["wall_s"])
+    for path, m in complete_manifests("*/unconstrained/*/manifest.json"):
+        walls.setdefault(path.parts[-4].split("-")[0], []).append(m["wall_s"])
     assert quoted == {robot: (round(min(w)), round(max(w))) for robot, w in walls.items()}
     # The estimate for the runs the interim report lacks: each at its robot's mean unconstrained wall time there.
     from benchmark.suite import load_suite
@@ -395,10 +397,8 @@ def test_robot_wall_times_are_those_of_the_committed_runs():
     assert f"unconstrained runs took {mean['Walker2d-Torque-v1']:.0f} s on average" in README
     # The slower VM's pace: Walker2d's fixed penalties split by the platform their manifests name.
     slow: dict[bool, list[float]] = {True: [], False: []}
-    for path in (RESULTS / "mujoco" / "runs" / "Walker2d-Torque-v1").glob("fixed-*/*/manifest.json"):
-        m = json.loads(path.read_text())
-        if m["status"] == "complete":
-            slow["-v2771-" in m["platform"]].append(m["wall_s"])
+    for _, m in complete_manifests("Walker2d-Torque-v1/fixed-*/*/manifest.json"):
+        slow[AVX2_VM in m["platform"]].append(m["wall_s"])
     on = {k: (len(v), sum(v) / len(v)) for k, v in slow.items()}
     ratio = on[True][1] / mean["Walker2d-Torque-v1"]
     assert (

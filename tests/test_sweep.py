@@ -19,7 +19,7 @@ from benchmark.store import read_manifest, run_dir, write_json_atomic
 from benchmark.suite import load_suite
 from benchmark.sweep import Progress, plan, run_sweep
 from tasks.mujoco import ROBOTS
-from tests.conftest import ROOT, cli
+from tests.conftest import AVX2_VM, ROOT, cli
 
 TINY = """
 name = "tiny"
@@ -423,8 +423,6 @@ def test_the_commits_the_robot_runs_pool_are_verified():
     for run in record["run"]:  # each verified run is a committed one of the set
         assert (ROOT / run / "manifest.json").exists(), run
     # A run of the AVX2-only VM re-made on one: the same code and CPU kind give the same numbers across sessions.
-    slow = record[record["remade_platform"].fillna("").str.contains("-v2771-") & (record["remade_cpu"] == "AVX2")]
-    made_there = [
-        r for r in slow["run"] if "-v2771-" in json.loads((ROOT / r / "manifest.json").read_text())["platform"]
-    ]
+    slow = record[record["remade_platform"].fillna("").str.contains(AVX2_VM) & (record["remade_cpu"] == "AVX2")]
+    made_there = [r for r in slow["run"] if AVX2_VM in read_manifest(ROOT / r)["platform"]]
     assert made_there == ["results/mujoco/runs/Walker2d-Torque-v1/fixed-10/a588b103c9-s0"]

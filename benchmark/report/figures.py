@@ -59,7 +59,7 @@ def _band(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 # Legends sit beside their panel, not on it: a suite with a dozen methods (the robots' fixed-penalty sweep) would
-# otherwise cover the curves and points it labels. Each panel's figure is LEGEND_W inches wider to hold them.
+# otherwise cover the curves and points it labels. Each panel gets LEGEND_W more inches of width to hold its legend.
 OUTSIDE = {"fontsize": 6, "loc": "upper left", "bbox_to_anchor": (1.02, 1.0), "borderaxespad": 0.0}
 LEGEND_W = 2.2
 
