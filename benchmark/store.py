@@ -307,25 +307,56 @@ def git_state(cwd: Path | None = None) -> dict[str, Any]:
 
 
 def cpu_info() -> dict[str, str | None]:
-    """The CPU's model name and the vector capability torch's kernels use (``AVX512``, ``AVX2``, ``DEFAULT``).
+    """The CPU's model name, vendor and the vector capability torch's kernels use (``AVX512``, ``AVX2``, ``DEFAULT``).
 
-    Recorded because the same seed gives other numbers on another capability: torch reduces with the CPU's vector
-    width, so results agree bit for bit only between runs of one capability (`tests/test_golden.py`).
+    Recorded because the same seed gives other numbers on another CPU: torch reduces with the CPU's vector width, and
+    the vendor matters too, so results agree bit for bit only between runs of one `float_class`
+    (`tests/test_golden.py`).
     """
     import torch
 
-    model = None
+    fields = {}
     try:
         with open("/proc/cpuinfo") as f:
-            model = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), None)
+            for line in f:
+                key, _, value = line.partition(":")
+                fields.setdefault(key.strip(), value.strip())
     except OSError:  # not Linux
-        model = platform.processor() or None
-    return {"model": model, "torch_capability": torch.backends.cpu.get_cpu_capability()}
+        fields = {"model name": platform.processor() or None}
+    return {
+        "model": fields.get("model name"),
+        "vendor": fields.get("vendor_id"),
+        "torch_capability": torch.backends.cpu.get_cpu_capability(),
+    }
 
 
 def cpu_capability(manifest: dict[str, Any]) -> str | None:
     """The torch CPU capability a run's manifest records (`cpu_info`), or None if it predates the record."""
     return (manifest.get("cpu") or {}).get("torch_capability")
+
+
+def float_class(cpu: dict[str, Any] | None) -> str | None:
+    """The class of CPUs on which one seed gives the same floats: torch's capability, ``-AMD`` added on AMD CPUs.
+
+    The capability alone is not enough: an AMD EPYC with AVX-512 (platform ``…-v3296-…``) does not reproduce the
+    AVX-512 golden rows of the first VMs, while with ``ATEN_CPU_CAPABILITY=avx2`` it reproduces, bit for bit, the
+    rows an AVX2-only AMD EPYC recorded. So more than the capability decides the floats, and the vendor is what the
+    record can tell apart (``MKL_ENABLE_INSTRUCTIONS=AVX2`` leaves the AMD rows as they are). Other vendors keep the
+    bare capability, as the first rows were recorded before the vendor was; a record without a vendor (older
+    manifests) falls back on the model name.
+
+    Args:
+        cpu: a manifest's ``cpu`` record (`cpu_info`), or None.
+
+    Returns:
+        e.g. ``AVX512``, ``AVX512-AMD``, ``AVX2-AMD``; None if the record has no capability.
+    """
+    cpu = cpu or {}
+    capability = cpu.get("torch_capability")
+    if capability is None:
+        return None
+    vendor = cpu.get("vendor") or ("AuthenticAMD" if "AMD" in (cpu.get("model") or "") else None)
+    return f"{capability}-AMD" if vendor == "AuthenticAMD" else capability
 
 
 def environment_info() -> dict[str, Any]:

@@ -20,7 +20,7 @@ import pandas as pd
 
 import tasks
 from benchmark.config import RunConfig
-from benchmark.store import cpu_capability, read_manifest
+from benchmark.store import cpu_capability, float_class, read_manifest
 
 TIMING = ("wall_s",)  # the one value two runs of one config may differ in
 
@@ -91,16 +91,17 @@ def differences(committed: Path, remade: Path) -> list[str]:
 
 
 def cpu_note(committed: dict[str, Any], remade: dict[str, Any]) -> str | None:
-    """Why float results may differ for want of a code change: the two runs' CPU capabilities differ, or are unknown.
+    """Why float results may differ for want of a code change: the two runs' CPU classes differ, or are unknown.
 
     torch's kernels reduce with the CPU's vector width, so one seed gives numbers that differ in the 8th digit (and
-    then diverge) between, say, AVX-512 and AVX2 (`benchmark.store.cpu_info`, `tests/test_golden.py`).
+    then diverge) between, say, AVX-512 and AVX2, and between AMD and other CPUs of one capability
+    (`benchmark.store.float_class`, `tests/test_golden.py`).
     """
-    was, now = cpu_capability(committed), cpu_capability(remade)
+    was, now = float_class(committed.get("cpu")), float_class(remade.get("cpu"))
     if was is None:
         return f"the committed run recorded no CPU capability (this one ran on {now}): if they differ, so do floats"
     if was != now:
-        return f"made on CPU capability {was}, re-made on {now}: float rounding differs between them"
+        return f"made on CPU class {was}, re-made on {now}: float rounding differs between them"
     return None
 
 

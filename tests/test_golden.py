@@ -5,12 +5,15 @@ the wall time) and ``eval.csv`` with ``tests/golden/<capability>/<case>.csv``. A
 what a learner does. When that is intended, regenerate with ``RCPO_REGEN_GOLDEN=1 pytest tests/test_golden.py`` and
 say why in the commit.
 
-The rows are kept per CPU capability (`torch.backends.cpu.get_cpu_capability`): torch's kernels reduce with the
-vector width of the CPU, so the same seed gives numbers that differ in the 8th digit between an AVX-512 machine and
-an AVX2-only one (and again with ``ATEN_CPU_CAPABILITY=default``). ``AVX512/`` holds the rows recorded before the
-learner plug-in refactor (issue 15); neither AVX2 nor the default kernels reproduce them, which is why they are
-taken to be AVX-512's. ``AVX2/`` was recorded on an AVX2-only AMD EPYC (Zen 1) from a checkout that matched
-``AVX512/`` bit for bit on the machines before it.
+The rows are kept per class of CPU (`benchmark.store.float_class`): torch's kernels reduce with the vector width of
+the CPU (`torch.backends.cpu.get_cpu_capability`), so the same seed gives numbers that differ in the 8th digit between
+an AVX-512 machine and an AVX2-only one (and again with ``ATEN_CPU_CAPABILITY=default``), and the CPU's vendor
+matters too. ``AVX512/`` holds the rows recorded before the learner plug-in refactor (issue 15); neither AVX2 nor the
+default kernels reproduce them, which is why they are taken to be AVX-512's, and an AMD EPYC with AVX-512 does not
+either, so they are not AMD's. ``AVX2-AMD/`` was recorded on an AVX2-only AMD EPYC (Zen 1) from a checkout that
+matched ``AVX512/`` bit for bit on the machines before it. ``AVX512-AMD/`` was recorded on an AMD EPYC with
+AVX-512 (platform ``…-v3296-…``) from 645781d, whose CI run passed these tests, and which, run there with
+``ATEN_CPU_CAPABILITY=avx2``, matched ``AVX2-AMD/`` bit for bit.
 """
 
 import csv
@@ -18,12 +21,12 @@ import os
 from pathlib import Path
 
 import pytest
-import torch
 
 from benchmark.config import resolve
 from benchmark.runner import run, run_dir
+from benchmark.store import cpu_info, float_class
 
-GOLDEN = Path(__file__).parent / "golden" / torch.backends.cpu.get_cpu_capability()
+GOLDEN = Path(__file__).parent / "golden" / float_class(cpu_info())
 CASES = {
     "a2c-rcpo": ("GridWorld-MarsRover-v0", "rcpo", {"steps": 6_000, "eval_episodes": 20, "period": 5}),
     "a2c-lagrange": ("GridWorld-MarsRover-v0", "lagrange", {"steps": 6_000, "eval_episodes": 20, "period": 5}),
@@ -89,8 +92,8 @@ def test_training_is_bit_identical_to_the_recorded_rows(case, tmp_path):
     if not golden.exists():
         have = sorted(p.name for p in GOLDEN.parent.iterdir() if p.is_dir())
         pytest.fail(
-            f"no golden rows for CPU capability {GOLDEN.name} (recorded: {', '.join(have)}); record them with "
-            "RCPO_REGEN_GOLDEN=1 from a checkout that matches the recorded rows on a machine of their capability"
+            f"no golden rows for CPU class {GOLDEN.name} (recorded: {', '.join(have)}); record them with "
+            "RCPO_REGEN_GOLDEN=1 from a checkout that matches the recorded rows on a machine of their class"
         )
     with golden.open() as f:
         want = [{k: v for k, v in row.items() if v != ""} for row in csv.DictReader(f)]

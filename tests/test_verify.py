@@ -106,12 +106,18 @@ def test_a_record_made_before_the_platform_columns_is_upgraded_in_place(tmp_path
     ]
 
 
-def test_a_run_of_another_or_an_unknown_cpu_capability_is_noted():
-    here = {"cpu": {"model": "x", "torch_capability": "AVX2"}}
+def test_a_run_of_another_or_an_unknown_cpu_class_is_noted():
+    here = {"cpu": {"model": "x", "vendor": "GenuineIntel", "torch_capability": "AVX2"}}
     assert verify.cpu_note(here, here) is None
     assert verify.cpu_note({"cpu": {"torch_capability": "AVX512"}}, here) == (
-        "made on CPU capability AVX512, re-made on AVX2: float rounding differs between them"
+        "made on CPU class AVX512, re-made on AVX2: float rounding differs between them"
     )
+    # One capability, two vendors: an older record without a vendor is read from its model name.
+    amd = {"cpu": {"model": "AMD EPYC", "torch_capability": "AVX2"}}
+    assert (
+        verify.cpu_note(amd, here) == "made on CPU class AVX2-AMD, re-made on AVX2: float rounding differs between them"
+    )
+    assert verify.cpu_note(amd, {"cpu": {"model": "y", "vendor": "AuthenticAMD", "torch_capability": "AVX2"}}) is None
     assert "recorded no CPU capability (this one ran on AVX2)" in verify.cpu_note({}, here)
 
 
@@ -121,3 +127,4 @@ def test_a_run_records_its_cpu(committed):
     cpu = read_manifest(committed)["cpu"]
     assert cpu["torch_capability"] in {"DEFAULT", "VSX", "Z VECTOR", "NO AVX", "AVX2", "AVX512", "SVE256"}
     assert cpu["model"], "the CPU model name (/proc/cpuinfo, or platform.processor())"
+    assert "vendor" in cpu, "vendor_id of /proc/cpuinfo (None elsewhere): the golden rows are kept per vendor too"
