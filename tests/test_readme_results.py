@@ -10,7 +10,7 @@ import pytest
 
 from benchmark import stats
 from benchmark.methods import MARKS, method_rows
-from tests.conftest import AVX2_VM, ROOT
+from tests.conftest import AMD_AVX512_VM, AVX2_VM, ROOT
 
 README = (ROOT / "README.md").read_text()
 RESULTS = ROOT / "results"
@@ -110,7 +110,7 @@ def test_robot_report_rows_the_readme_quotes_are_the_report_s(header):
     if header.startswith("| method"):  # a robot's table: its rows come from that robot's section of the report
         # The robot is the one the bullet above the table names.
         named = {re.match(r"- \*\*(\w+), ", lines[start - 2])[1]: quoted[2:] for start, quoted in tables.items()}
-        assert sorted(named) == ["Hopper", "Walker2d"]
+        assert sorted(named) == ["HalfCheetah", "Hopper", "Walker2d"]
         for robot, rows in named.items():
             section = report.split(f"### {robot}-Torque-v1, α = 0.25")[1].split("###")[0].splitlines()
             assert all(line in section for line in rows), robot
@@ -131,6 +131,21 @@ def test_walker2d_fixed_penalty_episode_lengths_come_from_the_committed_runs():
         f"the\n    evaluation episodes last {fall} and {fall100} steps, against {stand} for `fixed-10-lagrangian`"
         in README
     )
+
+
+def test_halfcheetah_shapes_and_episode_lengths_come_from_the_committed_runs():
+    """HalfCheetah never ends an episode early, and the classic and Lagrangian returns the README sets side by side."""
+    files = sorted((RESULTS / "mujoco" / "runs" / "HalfCheetah-Torque-v1").glob("*/*/eval.csv"))
+    ev = pd.concat([pd.read_csv(f) for f in files])
+    assert set(ev["length"]) == {1000}
+    assert f"all {len(ev):,} evaluation episodes of its {len(files)} runs last 1,000 steps" in README
+    s = pd.read_csv(RESULTS / "mujoco-interim" / "summary.csv")
+    rows = rows_at(s, "HalfCheetah-Torque-v1", 0.25)
+    pairs = re.findall(r"(\d+) against\s+(\d+) at λ = ([\d.]+)", readme_lines("    best policies, and here", "    2532"))
+    assert [p[2] for p in pairs] == ["0.1", "1", "10"]
+    for classic, lagrangian, lam in pairs:
+        assert classic == f"{rows[f'fixed-{lam}'].ret.estimate:.4g}", lam
+        assert lagrangian == f"{rows[f'fixed-{lam}-lagrangian'].ret.estimate:.4g}", lam
 
 
 def test_robot_interim_numbers_come_from_the_report():
@@ -404,6 +419,17 @@ def test_robot_wall_times_are_those_of_the_committed_runs():
     assert (
         f"its {on[True][0]} Walker2d fixed-penalty runs took {on[True][1]:.0f} s on average, against "
         f"{on[False][1]:.0f} s for the {on[False][0]} run on the other VMs. At\nthat ratio to the unconstrained mean "
+        f"({ratio:.1f}×), the {left.sum()} runs left would take about {round(hours * ratio)} hours of one core there."
+    ) in README
+    # The AVX-512 AMD VM's pace: HalfCheetah's fixed penalties, all made there.
+    fast = [m["wall_s"] for _, m in complete_manifests("HalfCheetah-Torque-v1/fixed-*/*/manifest.json")
+            if AMD_AVX512_VM in m["platform"]]  # fmt: skip
+    cheetah = mean["HalfCheetah-Torque-v1"]
+    ratio = np.mean(fast) / cheetah
+    assert (
+        f"HalfCheetah's {len(fast)} fixed-penalty runs took {np.mean(fast):.0f} s on average (median "
+        f"{np.median(fast):.0f} s; the four\nlongest, {min(sorted(fast)[-4:]):.0f}–{max(fast):.0f} s, ran beside a "
+        f"`make test`), where HalfCheetah's unconstrained runs took {cheetah:.0f} s on average. At that\nratio "
         f"({ratio:.1f}×), the {left.sum()} runs left would take about {round(hours * ratio)} hours of one core there."
     ) in README
 
