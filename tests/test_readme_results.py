@@ -141,7 +141,9 @@ def test_halfcheetah_shapes_and_episode_lengths_come_from_the_committed_runs():
     assert f"all {len(ev):,} evaluation episodes of its {len(files)} runs last 1,000 steps" in README
     s = pd.read_csv(RESULTS / "mujoco-interim" / "summary.csv")
     rows = rows_at(s, "HalfCheetah-Torque-v1", 0.25)
-    pairs = re.findall(r"(\d+) against\s+(\d+) at λ = ([\d.]+)", readme_lines("    best policies, and here", "    2532"))
+    pairs = re.findall(
+        r"(\d+) against\s+(\d+) at λ = ([\d.]+)", readme_lines("    best policies, and here", "    2532")
+    )
     assert [p[2] for p in pairs] == ["0.1", "1", "10"]
     for classic, lagrangian, lam in pairs:
         assert classic == f"{rows[f'fixed-{lam}'].ret.estimate:.4g}", lam
@@ -172,6 +174,15 @@ def test_robot_interim_numbers_come_from_the_report():
                    "+81.48 [-598.5, +761.5] (p = 0.788, Welch's interval)",
                    "ends feasible (✓) on 3 of 6 robots", "is feasible on 5 of 6, all but Ant",
                    "floors on 3 of 6 robots** (4 of 6 with the mean action)"):  # fmt: skip
+        assert phrase in README, phrase
+    # Swimmer's claim 7, as the README quotes it.
+    for phrase in ("Swimmer-Torque-v1: RCPO 20.1 [-2.135, 42.34] (n = 5, ✓) vs fixed-0.1-lagrangian "
+                   "36.78 [32.79, 40.77] (n = 5), difference -16.68 [-38.74, +5.383] (p = 0.211)",
+                   "vs fixed-0.1-lagrangian 36.78 [32.79, 40.77] (n = 5), difference -21.19 [-38.24, -4.147] "
+                   "(p = 0.0753)"):  # fmt: skip
+        assert phrase in report, phrase
+    for phrase in ("returns 36.78 [32.79, 40.77] against RCPO's 20.1 [-2.135, 42.34]", "-16.68 [-38.74, +5.383]",
+                   "(p = 0.211)", "-21.19 [-38.24, -4.147] (p = 0.0753)"):  # fmt: skip
         assert phrase in README, phrase
 
 
