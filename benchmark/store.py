@@ -335,7 +335,7 @@ def cpu_capability(manifest: dict[str, Any]) -> str | None:
     return (manifest.get("cpu") or {}).get("torch_capability")
 
 
-def float_class(cpu: dict[str, Any] | None) -> str | None:
+def float_class(manifest: dict[str, Any]) -> str | None:
     """The class of CPUs on which one seed gives the same floats: torch's capability, ``-AMD`` added on AMD CPUs.
 
     The capability alone is not enough: an AMD EPYC with AVX-512 (platform ``…-v3296-…``) does not reproduce the
@@ -346,15 +346,15 @@ def float_class(cpu: dict[str, Any] | None) -> str | None:
     manifests) falls back on the model name.
 
     Args:
-        cpu: a manifest's ``cpu`` record (`cpu_info`), or None.
+        manifest: a run's manifest, or any dict with its ``cpu`` record (`cpu_info`).
 
     Returns:
         e.g. ``AVX512``, ``AVX512-AMD``, ``AVX2-AMD``; None if the record has no capability.
     """
-    cpu = cpu or {}
-    capability = cpu.get("torch_capability")
+    capability = cpu_capability(manifest)
     if capability is None:
         return None
+    cpu = manifest["cpu"]
     vendor = cpu.get("vendor") or ("AuthenticAMD" if "AMD" in (cpu.get("model") or "") else None)
     return f"{capability}-AMD" if vendor == "AuthenticAMD" else capability
 

@@ -97,7 +97,7 @@ def cpu_note(committed: dict[str, Any], remade: dict[str, Any]) -> str | None:
     then diverge) between, say, AVX-512 and AVX2, and between AMD and other CPUs of one capability
     (`benchmark.store.float_class`, `tests/test_golden.py`).
     """
-    was, now = float_class(committed.get("cpu")), float_class(remade.get("cpu"))
+    was, now = float_class(committed), float_class(remade)
     if was is None:
         return f"the committed run recorded no CPU capability (this one ran on {now}): if they differ, so do floats"
     if was != now:

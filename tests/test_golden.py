@@ -26,7 +26,7 @@ from benchmark.config import resolve
 from benchmark.runner import run, run_dir
 from benchmark.store import cpu_info, float_class
 
-GOLDEN = Path(__file__).parent / "golden" / float_class(cpu_info())
+GOLDEN = Path(__file__).parent / "golden" / float_class({"cpu": cpu_info()})
 CASES = {
     "a2c-rcpo": ("GridWorld-MarsRover-v0", "rcpo", {"steps": 6_000, "eval_episodes": 20, "period": 5}),
     "a2c-lagrange": ("GridWorld-MarsRover-v0", "lagrange", {"steps": 6_000, "eval_episodes": 20, "period": 5}),

@@ -439,7 +439,7 @@ def test_robot_wall_times_are_those_of_the_committed_runs():
     ratio = np.mean(fast) / cheetah
     assert (
         f"HalfCheetah's {len(fast)} fixed-penalty runs took {np.mean(fast):.0f} s on average (median "
-        f"{np.median(fast):.0f} s; the four\nlongest, {min(sorted(fast)[-4:]):.0f}–{max(fast):.0f} s, ran beside a "
+        f"{np.median(fast):.0f} s; the four\nlongest, {sorted(fast)[-4]:.0f}–{max(fast):.0f} s, ran beside a "
         f"`make test`), where HalfCheetah's unconstrained runs took {cheetah:.0f} s on average. At that\nratio "
         f"({ratio:.1f}×), the {left.sum()} runs left would take about {round(hours * ratio)} hours of one core there."
     ) in README
