@@ -110,7 +110,7 @@ def test_robot_report_rows_the_readme_quotes_are_the_report_s(header):
     if header.startswith("| method"):  # a robot's table: its rows come from that robot's section of the report
         # The robot is the one the bullet above the table names.
         named = {re.match(r"- \*\*(\w+), ", lines[start - 2])[1]: quoted[2:] for start, quoted in tables.items()}
-        assert sorted(named) == ["HalfCheetah", "Hopper", "Walker2d"]
+        assert sorted(named) == ["HalfCheetah", "Hopper", "Humanoid", "Walker2d"]
         for robot, rows in named.items():
             section = report.split(f"### {robot}-Torque-v1, α = 0.25")[1].split("###")[0].splitlines()
             assert all(line in section for line in rows), robot
@@ -131,6 +131,38 @@ def test_walker2d_fixed_penalty_episode_lengths_come_from_the_committed_runs():
         f"the\n    evaluation episodes last {fall} and {fall100} steps, against {stand} for `fixed-10-lagrangian`"
         in README
     )
+
+
+def test_humanoid_fixed_penalty_numbers_come_from_the_committed_runs_and_report():
+    """Humanoid's episode lengths, λ = 10 rows and claim-7 differences, as the README quotes them."""
+    runs = RESULTS / "mujoco" / "runs" / "Humanoid-Torque-v1"
+    lengths = {}
+    for label in ("fixed-100", "do-nothing", "fixed-10", "fixed-10-lagrangian", "unconstrained"):
+        files = sorted((runs / label).glob("*/eval.csv"))
+        ev = pd.concat([pd.read_csv(f) for f in files])
+        policy = "deterministic" if label == "do-nothing" else "stochastic"  # the zero action has no noise
+        lengths[label] = ev[ev["policy"] == policy]["length"]
+        assert len(files) == 5 and len(lengths[label]) == 50, label
+    span = {k: f"{v.min()}–{v.max()}" for k, v in lengths.items()}
+    assert f"fall in {span['fixed-100']} steps, sooner than the motionless one ({span['do-nothing']};" in README
+    median = {k: f"{v.median():.0f}" for k, v in lengths.items()}
+    assert (
+        f"median {median['fixed-10']} steps against {median['fixed-10-lagrangian']} (unconstrained PPO: "
+        f"{median['unconstrained']})" in README
+    )
+    rows = rows_at(pd.read_csv(RESULTS / "mujoco-interim" / "summary.csv"), "Humanoid-Torque-v1", 0.25)
+    classic, lagrangian = rows["fixed-10"], rows["fixed-10-lagrangian"]
+    assert (
+        f"torque {classic.constraint.estimate:.4g} with `r − λ·c` and {lagrangian.constraint.estimate:.4g} with\n"
+        f"    `r − λ·(c − α)`, at returns {classic.ret.estimate:.4g} and {lagrangian.ret.estimate:.4g}." in README
+    )
+    report = ROBOT_REPORT.read_text()
+    for phrase in ("vs fixed-100 120.7 [72.36, 169.1] (n = 5), difference +4843 [+4286, +5400] (p = 7.9e-05)",
+                   "RCPO 5615 [5205, 6025] (n = 5, ✓) vs fixed-10 5625 [4510, 6740] (n = 5), difference "
+                   "-10.31 [-1106, +1085] (p = 1)"):  # fmt: skip
+        assert phrase in report, phrase
+    for phrase in ("+4843 [+4286, +5400] (p = 7.9e-05)", "-10.31 [-1106, +1085], p = 1)"):
+        assert phrase in README, phrase
 
 
 def test_halfcheetah_shapes_and_episode_lengths_come_from_the_committed_runs():
