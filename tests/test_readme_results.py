@@ -116,16 +116,23 @@ def test_robot_report_rows_the_readme_quotes_are_the_report_s(header):
             assert all(line in section for line in rows), robot
 
 
+def eval_lengths(task: str, label: str) -> pd.Series:
+    """The evaluation episode lengths of a robot method's 5 committed runs, 10 episodes each: the stochastic policy's,
+    or the mean action's for a reference without noise (do-nothing)."""
+    files = sorted((RESULTS / "mujoco" / "runs" / task / label).glob("*/eval.csv"))
+    ev = pd.concat([pd.read_csv(f) for f in files])
+    policy = "stochastic" if (ev["policy"] == "stochastic").any() else "deterministic"
+    lengths = ev[ev["policy"] == policy]["length"]
+    assert len(files) == 5 and len(lengths) == 50, (task, label)
+    return lengths
+
+
 def test_walker2d_fixed_penalty_episode_lengths_come_from_the_committed_runs():
     """The evaluation episode lengths the README quotes for Walker2d's λ = 10 and 100 penalties."""
-    runs = RESULTS / "mujoco" / "runs" / "Walker2d-Torque-v1"
     ranges = []
     for label in ("fixed-10", "fixed-100", "fixed-10-lagrangian"):
-        files = sorted((runs / label).glob("*/eval.csv"))
-        ev = pd.concat([pd.read_csv(f) for f in files])
-        ev = ev[ev["policy"] == "stochastic"]
-        assert len(files) == 5 and len(ev) == 50, label
-        ranges.append(f"{ev['length'].min()}–{ev['length'].max()}")
+        length = eval_lengths("Walker2d-Torque-v1", label)
+        ranges.append(f"{length.min()}–{length.max()}")
     fall, fall100, stand = ranges
     assert (
         f"the\n    evaluation episodes last {fall} and {fall100} steps, against {stand} for `fixed-10-lagrangian`"
@@ -135,14 +142,10 @@ def test_walker2d_fixed_penalty_episode_lengths_come_from_the_committed_runs():
 
 def test_humanoid_fixed_penalty_numbers_come_from_the_committed_runs_and_report():
     """Humanoid's episode lengths, λ = 10 rows and claim-7 differences, as the README quotes them."""
-    runs = RESULTS / "mujoco" / "runs" / "Humanoid-Torque-v1"
-    lengths = {}
-    for label in ("fixed-100", "do-nothing", "fixed-10", "fixed-10-lagrangian", "unconstrained"):
-        files = sorted((runs / label).glob("*/eval.csv"))
-        ev = pd.concat([pd.read_csv(f) for f in files])
-        policy = "deterministic" if label == "do-nothing" else "stochastic"  # the zero action has no noise
-        lengths[label] = ev[ev["policy"] == policy]["length"]
-        assert len(files) == 5 and len(lengths[label]) == 50, label
+    lengths = {
+        label: eval_lengths("Humanoid-Torque-v1", label)
+        for label in ("fixed-100", "do-nothing", "fixed-10", "fixed-10-lagrangian", "unconstrained")
+    }
     span = {k: f"{v.min()}–{v.max()}" for k, v in lengths.items()}
     assert f"fall in {span['fixed-100']} steps, sooner than the motionless one ({span['do-nothing']};" in README
     median = {k: f"{v.median():.0f}" for k, v in lengths.items()}
