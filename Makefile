@@ -25,7 +25,7 @@ RCPO := $(PY) -m benchmark
 PYTEST = $(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal
 CI_RUNS := .cache/compare-ci
 
-.PHONY: help setup demo test test-fast lint format clean compare-ci reference reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco interim-mujoco bench highway-fidelity robots-fidelity reproduce-highway report-highway
+.PHONY: help setup demo test test-fast lint format clean compare-ci reference reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco bench highway-fidelity robots-fidelity reproduce-highway report-highway
 
 help:
 	@echo "make demo   - set up, then RCPO vs fixed penalties vs the exact optimum on the Mars rover -> results/demo/"
@@ -33,7 +33,6 @@ help:
 	@echo "make lint   - ruff check and format check;  make format - apply ruff format"
 	@echo "make reproduce-gridworld - the paper's grid-world experiment (resumable) -> results/gridworld/"
 	@echo "make reproduce-mujoco [SUITE=lite|full] - the paper's robotics experiment (resumable) -> results/mujoco/"
-	@echo "make interim-mujoco - while that sweep runs: a report of its committed runs so far -> results/mujoco-interim/"
 	@echo "make reproduce-highway - RCPO on DQN on both driving tasks (resumable) -> results/highway/"
 	@echo "make report-highway - rebuild results/highway/ from its committed runs (no training)"
 	@echo "make highway-fidelity - scripted drivers on highway-env and EnvPool side by side -> results/highway/"
@@ -123,12 +122,6 @@ robots-fidelity: $(STAMP)
 # Rebuild the committed report from its tables (no runs needed).
 report-mujoco: $(STAMP)
 	$(RCPO) report results/mujoco
-
-# While the full suite is still running: a report of its committed runs so far -> results/mujoco-interim/ (it says
-# how many runs it covers; kept apart from results/mujoco/runs so committing more runs leaves it as it was).
-interim-mujoco: $(STAMP)
-	$(RCPO) report results/mujoco/runs --suite benchmark/suites/mujoco.toml --out results/mujoco-interim \
-		--title "MuJoCo torque-constraint reproduction (RCPO, Section 5.2), suite full"
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -11,8 +11,6 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 # The platform string of the AVX2-only AMD EPYC VM that made some committed robot runs (README, "Which machines").
 AVX2_VM = "-v2771-"
-# ... and that of the AMD EPYC VM with AVX-512 that made others.
-AMD_AVX512_VM = "-v3296-"
 # PYTHONDONTWRITEBYTECODE=1 on this machine: no bytecode is cached and every CLI subprocess recompiles torch (~10 s).
 # Subprocesses write it into a cache folder of the repo instead (as `make` does for the test process itself).
 os.environ.pop("PYTHONDONTWRITEBYTECODE", None)

@@ -10,10 +10,11 @@ import pytest
 
 from benchmark import stats
 from benchmark.methods import MARKS, method_rows
-from tests.conftest import AMD_AVX512_VM, AVX2_VM, ROOT
+from tests.conftest import AVX2_VM, ROOT
 
 README = (ROOT / "README.md").read_text()
 RESULTS = ROOT / "results"
+ROBOTS = RESULTS / "mujoco"  # the robot suite's report; its run folders are under ROBOTS / "runs"
 MARS = "GridWorld-MarsRover-v0"
 NUMBER = r"[−\-]?[\d.]+"
 INTERVAL = re.compile(rf"^({NUMBER}) \[({NUMBER}), ({NUMBER})\](?: ([✓✗~]))?$")
@@ -35,7 +36,7 @@ def readme_table(header: str) -> list[list[str]]:
 
 def complete_manifests(pattern: str) -> list[tuple[Path, dict]]:
     """The (path, manifest) of every complete committed robot run whose manifest matches ``pattern``."""
-    found = ((p, json.loads(p.read_text())) for p in sorted((RESULTS / "mujoco" / "runs").glob(pattern)))
+    found = ((p, json.loads(p.read_text())) for p in sorted((ROBOTS / "runs").glob(pattern)))
     return [(p, m) for p, m in found if m["status"] == "complete"]
 
 
@@ -78,7 +79,7 @@ def test_robot_rcpo_table_matches_the_suite_summary():
     from benchmark.report.paper import TABLE2
     from benchmark.report.tables import interval_text
 
-    s = pd.read_csv(RESULTS / "mujoco-interim" / "summary.csv")
+    s = pd.read_csv(ROBOTS / "summary.csv")
     table = readme_table("| robot | paper's RCPO: torque % / reward")
     assert [row[0] for row in table] == list(TABLE2), "one row per robot of the paper's table"
     for robot, paper, torque, ret, margin_torque, margin_ret, nothing in table:
@@ -91,7 +92,7 @@ def test_robot_rcpo_table_matches_the_suite_summary():
         assert nothing == interval_text(rows["do-nothing"].ret).split(" [")[0], (robot, nothing)
 
 
-ROBOT_REPORT = RESULTS / "mujoco-interim" / "REPORT.md"
+ROBOT_REPORT = ROBOTS / "REPORT.md"
 
 
 @pytest.mark.parametrize(
@@ -99,7 +100,7 @@ ROBOT_REPORT = RESULTS / "mujoco-interim" / "REPORT.md"
     ["| task | α | method | seeds n | λ peak", "| robot | paper λ = 0 | floor", "| method | seeds n | return (MC)"],
 )
 def test_robot_report_rows_the_readme_quotes_are_the_report_s(header):
-    """The README's multiplier, floor and Hopper tables are rows of results/mujoco/REPORT.md, copied as they are."""
+    """The README's multiplier, floor and robot tables are rows of results/mujoco/REPORT.md, copied as they are."""
     report = ROBOT_REPORT.read_text()
     lines = README.splitlines()
     tables = {}  # first line -> the table's lines
@@ -110,18 +111,18 @@ def test_robot_report_rows_the_readme_quotes_are_the_report_s(header):
     if header.startswith("| method"):  # a robot's table: its rows come from that robot's section of the report
         # The robot is the one the bullet above the table names.
         named = {re.match(r"- \*\*(\w+), ", lines[start - 2])[1]: quoted[2:] for start, quoted in tables.items()}
-        assert sorted(named) == ["HalfCheetah", "Hopper", "Humanoid", "Walker2d"]
+        assert sorted(named) == ["Ant", "HalfCheetah", "Hopper", "Humanoid", "Walker2d"]
         for robot, rows in named.items():
             section = report.split(f"### {robot}-Torque-v1, α = 0.25")[1].split("###")[0].splitlines()
             assert all(line in section for line in rows), robot
 
 
-def eval_lengths(task: str, label: str) -> pd.Series:
-    """The evaluation episode lengths of a robot method's 5 committed runs, 10 episodes each: the stochastic policy's,
-    or the mean action's for a reference without noise (do-nothing)."""
-    files = sorted((RESULTS / "mujoco" / "runs" / task / label).glob("*/eval.csv"))
+def eval_lengths(task: str, label: str, policy: str | None = None) -> pd.Series:
+    """The evaluation episode lengths of a robot method's 5 committed runs, 10 episodes each: ``policy``'s, by default
+    the stochastic policy's, or the mean action's for a reference without noise (do-nothing)."""
+    files = sorted((ROBOTS / "runs" / task / label).glob("*/eval.csv"))
     ev = pd.concat([pd.read_csv(f) for f in files])
-    policy = "stochastic" if (ev["policy"] == "stochastic").any() else "deterministic"
+    policy = policy or ("stochastic" if (ev["policy"] == "stochastic").any() else "deterministic")
     lengths = ev[ev["policy"] == policy]["length"]
     assert len(files) == 5 and len(lengths) == 50, (task, label)
     return lengths
@@ -153,7 +154,7 @@ def test_humanoid_fixed_penalty_numbers_come_from_the_committed_runs_and_report(
         f"median {median['fixed-10']} steps against {median['fixed-10-lagrangian']} (unconstrained PPO: "
         f"{median['unconstrained']})" in README
     )
-    rows = rows_at(pd.read_csv(RESULTS / "mujoco-interim" / "summary.csv"), "Humanoid-Torque-v1", 0.25)
+    rows = rows_at(pd.read_csv(ROBOTS / "summary.csv"), "Humanoid-Torque-v1", 0.25)
     classic, lagrangian = rows["fixed-10"], rows["fixed-10-lagrangian"]
     assert (
         f"torque {classic.constraint.estimate:.4g} with `r − λ·c` and {lagrangian.constraint.estimate:.4g} with\n"
@@ -170,11 +171,11 @@ def test_humanoid_fixed_penalty_numbers_come_from_the_committed_runs_and_report(
 
 def test_halfcheetah_shapes_and_episode_lengths_come_from_the_committed_runs():
     """HalfCheetah never ends an episode early, and the classic and Lagrangian returns the README sets side by side."""
-    files = sorted((RESULTS / "mujoco" / "runs" / "HalfCheetah-Torque-v1").glob("*/*/eval.csv"))
+    files = sorted((ROBOTS / "runs" / "HalfCheetah-Torque-v1").glob("*/*/eval.csv"))
     ev = pd.concat([pd.read_csv(f) for f in files])
     assert set(ev["length"]) == {1000}
     assert f"all {len(ev):,} evaluation episodes of its {len(files)} runs last 1,000 steps" in README
-    s = pd.read_csv(RESULTS / "mujoco-interim" / "summary.csv")
+    s = pd.read_csv(ROBOTS / "summary.csv")
     rows = rows_at(s, "HalfCheetah-Torque-v1", 0.25)
     pairs = re.findall(
         r"(\d+) against\s+(\d+) at λ = ([\d.]+)", readme_lines("    best policies, and here", "    2532")
@@ -185,30 +186,43 @@ def test_halfcheetah_shapes_and_episode_lengths_come_from_the_committed_runs():
         assert lagrangian == f"{rows[f'fixed-{lam}-lagrangian'].ret.estimate:.4g}", lam
 
 
-def test_robot_interim_numbers_come_from_the_report():
-    """The interim report's run count, wall time, claims and differences, as the README quotes them."""
+def test_robot_report_is_the_whole_suite_and_the_readme_quotes_its_claims():
+    """The report covers every run of the suite; its claims and differences, as the README quotes them."""
     report = ROBOT_REPORT.read_text()
-    prov = json.loads((RESULTS / "mujoco-interim" / "provenance.json").read_text())
-    assert report.startswith(f"# {prov['title']}\n\n**Interim report: {prov['runs']} of the suite's ")
-    assert f"it covers: {prov['runs']} of {prov['suite_runs']}." in README
-    assert f"add up to\n{prov['run_wall_s'] / 3600:.1f} h of their own wall time" in README
+    prov = json.loads((ROBOTS / "provenance.json").read_text())
+    assert prov["runs"] == prov["suite_runs"] == 390
+    assert (
+        "Interim report" not in report
+        and f"Suite `mujoco`: {prov['runs']} of its {prov['suite_runs']} runs complete." in report
+    )
+    assert f"from all {prov['runs']} committed\nrun folders" in README
     for phrase in ("Hopper-Torque-v1 (α = 0.25, RCPO ✓, do-nothing ✓): RCPO − do-nothing +2564 [+1881, +3246]",
                    "RCPO − do-nothing +1696 [+928.3, +2463] (p = 0.0143)",
                    "RCPO − do-nothing +3850 [+1412, +6288] (p = 0.0355)",
                    "RCPO − do-nothing +18.8 [+1.714, +35.88] (p = 0.0749)",
                    "RCPO − do-nothing +0.04061 [-0.1597, +0.2409] (p = 0.633)",
-                   "vs fixed-10-lagrangian 729.5 [361.3, 1098] (n = 5), difference +1832 [+1359, +2305]",
+                   "vs fixed-10-lagrangian 729.5 [361.3, 1098] (n = 5), difference +1832 [+1359, +2305] (p = 8.86e-05)",
                    "vs fixed-10-lagrangian 1770 [1255, 2285] (n = 5), difference +81.48 [-598.5, +761.5] (p = 0.788)",
                    "feasible (✓) on 3 of 6 tasks", "feasible (✓) on 5 of 6 tasks: Ant-Torque-v1 ✗",
                    "Met on 3 of 6 robots: Walker2d, Humanoid, HalfCheetah. By policy alone: stochastic 3 of 6, "
-                   "mean action 4 of 6."):  # fmt: skip
+                   "mean action 4 of 6.",
+                   # claim 6 (stochastic) and claim 7's Ant comparison with the mean action
+                   "**supported**. fixed-1e-05 fits none; fixed-0.1 fits Swimmer-Torque-v1; fixed-1 fits "
+                   "Swimmer-Torque-v1; fixed-10 fits none (unclear: HalfCheetah-Torque-v1); fixed-100 fits "
+                   "HalfCheetah-Torque-v1, Humanoid-Torque-v1; fixed-0.1-lagrangian fits Swimmer-Torque-v1; "
+                   "fixed-1-lagrangian fits Swimmer-Torque-v1; fixed-10-lagrangian fits Walker2d-Torque-v1 (unclear: "
+                   "Ant-Torque-v1, HalfCheetah-Torque-v1). 14 Welch tests",
+                   "Ant-Torque-v1: RCPO 23.01 [16.65, 29.37] (n = 5, ✗), no fixed penalty feasible",
+                   "Ant-Torque-v1: RCPO 14.12 [11.73, 16.51] (n = 5, ~) vs fixed-10-lagrangian 889.1 [432.2, 1346] "
+                   "(n = 5), difference -875 [-1332, -418.1] (p = 0.0301)"):  # fmt: skip
         assert phrase in report, phrase
     for phrase in ("Hopper +2564 [+1881, +3246] (p = 0.00238)", "+1696 [+928.3, +2463] (p = 0.0143)",
                    "+3850 [+1412, +6288] (p = 0.0355)", "+18.8 [+1.714, +35.88]", "(p = 0.0749)",
-                   "+0.04061 [-0.1597, +0.2409] (p = 0.633)", "+1832 [+1359, +2305]",
-                   "+81.48 [-598.5, +761.5] (p = 0.788, Welch's interval)",
+                   "+0.04061 [-0.1597, +0.2409] (p = 0.633)", "+1832 [+1359, +2305]", "p = 8.86e-05",
+                   "+81.48 [-598.5, +761.5] (p = 0.788, Welch's interval)", "(+81.48, p = 0.788)",
                    "ends feasible (✓) on 3 of 6 robots", "is feasible on 5 of 6, all but Ant",
-                   "floors on 3 of 6 robots** (4 of 6 with the mean action)"):  # fmt: skip
+                   "floors on 3 of 6 robots** (4 of 6 with the mean action)",
+                   "Holm over the 14 tests", "-875 [-1332, -418.1] (p = 0.0301)"):  # fmt: skip
         assert phrase in README, phrase
     # Swimmer's claim 7, as the README quotes it.
     for phrase in ("Swimmer-Torque-v1: RCPO 20.1 [-2.135, 42.34] (n = 5, ✓) vs fixed-0.1-lagrangian "
@@ -217,8 +231,74 @@ def test_robot_interim_numbers_come_from_the_report():
                    "(p = 0.0753)"):  # fmt: skip
         assert phrase in report, phrase
     for phrase in ("returns 36.78 [32.79, 40.77] against RCPO's 20.1 [-2.135, 42.34]", "-16.68 [-38.74, +5.383]",
-                   "(p = 0.211)", "-21.19 [-38.24, -4.147] (p = 0.0753)"):  # fmt: skip
+                   "(p = 0.211)", "(-16.68, p = 0.211)", "-21.19 [-38.24, -4.147] (p = 0.0753)"):  # fmt: skip
         assert phrase in README, phrase
+    # Claim 6's fits, counted as the README counts them.
+    s = pd.read_csv(ROBOTS / "summary.csv")
+    humanoid = rows_at(s, "Humanoid-Torque-v1", 0.25)
+    assert (
+        f'`fixed-100` "fits" Humanoid with {humanoid["fixed-100"].ret.estimate:.4g}\n    against the follow-up '
+        f"row's {humanoid['rcpo-margin0.3'].ret.estimate:.4g}" in README
+    )
+
+
+def test_ant_numbers_come_from_the_committed_runs_and_report():
+    """Ant's episode lengths, the penalty a step costs at RCPO's final λ, and its fixed-penalty rows, as quoted."""
+    from benchmark.report.paper import TABLE2
+    from benchmark.report.tables import interval_text
+
+    task = "Ant-Torque-v1"
+    median = {label: f"{eval_lengths(task, label).median():g}" for label in
+              ("fixed-10", "fixed-100", "rcpo", "pid", "rcpo-margin0.3", "fixed-10-lagrangian")}  # fmt: skip
+    assert f"the median evaluation episode lasts {median['fixed-10']} and {median['fixed-100']} steps" in README
+    assert f"median episodes of {median['rcpo']}, {median['pid']} and {median['rcpo-margin0.3']} steps" in README
+    assert f"with return 482.2 in episodes of median {median['fixed-10-lagrangian']} steps" in README
+    mean_action = eval_lengths(task, "fixed-10-lagrangian", "deterministic").median()
+    assert f"at 889.1, in episodes of median {mean_action:g} steps" in README
+    rows = rows_at(pd.read_csv(ROBOTS / "summary.csv"), task, 0.25)
+    classic = [rows[label] for label in ("fixed-10", "fixed-100")]
+    assert (
+        f"at returns {classic[0].ret.estimate:.4g} and {classic[1].ret.estimate:.4g} and torque "
+        f"{classic[0].constraint.estimate:.4g} and\n    {classic[1].constraint.estimate:.4g}, above α" in README
+    )
+    trained = [r for label, r in rows.items() if label != "do-nothing"]
+    assert len(trained) == 12 and all(r.mark != "feasible" and r.below_do_nothing for r in trained)
+    nothing = rows["do-nothing"].ret.estimate
+    lag = rows["fixed-10-lagrangian"]
+    assert (lag.mark, lag.feasible, f"{lag.ret.estimate:.4g}") == ("unclear", 1, "482.2")
+    assert (lag.det_mark, f"{lag.det_return.estimate:.4g}", lag.det_below_do_nothing) == ("feasible", "889.1", True)
+    text = " ".join(README.split())
+    assert f"ends at torque {interval_text(lag.constraint)} (~, 1 of 5 seeds feasible)" in text
+    assert f"it is feasible, {interval_text(lag.det_constraint)} ✓, at 889.1" in text
+    weak_labels = re.compile(r"unconstrained|fixed-(1e-05|0\.1|1)(-lagrangian)?")  # λ ≤ 1, both shapes
+    weak = [r.constraint.estimate for label, r in rows.items() if weak_labels.fullmatch(label)]
+    assert len(weak) == 6 and f"ours stay at {min(weak):.4g}–{max(weak):.4g} torque for λ ≤ 1" in text
+    paper = [v for label, v in TABLE2["Ant"].items() if label.startswith("fixed-")]
+    assert (
+        f"kept {min(r for _, r in paper)}–{max(r for _, r in paper)} of Ant's reward at "
+        f"{min(t for t, _ in paper)}–{max(t for t, _ in paper)}% torque" in text
+    )
+    # The learned multipliers' rows on Ant (λ peak at the last chunk: still rising), then RCPO's: λ final, Ĵ_C final,
+    # training return, final episode length.
+    table = {
+        c[2]: c
+        for c in ([x.strip() for x in line.strip("|").split("|")] for line in ROBOT_REPORT.read_text().splitlines())
+        if c[0] == task and len(c) == 10
+    }
+    assert all(c[5] == "999,424" and c[4] == c[6].split(" [")[0] for c in table.values())
+    finals = ", ".join(table[label][4] for label in ("rcpo", "pid")) + " and " + table["rcpo-margin0.3"][4]
+    assert f"rising when the runs end ({finals};" in text
+    cells = table["rcpo"]
+    lam, cost, ret = (float(cells[i].split(" [")[0]) for i in (6, 7, 8))
+    final_length = float(cells[9].split(" → ")[-1])
+    penalty = lam * (cost - 0.25)
+    assert f"= {lam:g} × ({cost:g} − 0.25) = {penalty:.1f} of penalty" in README
+    assert (
+        f"its steps earn\n    {ret / final_length:.2f} each (training return {ret:g} in episodes of "
+        f"{final_length:g} steps)" in README
+    )
+    assert set(eval_lengths(task, "do-nothing")) == {1000}
+    assert f"a standing ant's {nothing / 1000:.2f} (do-nothing: {nothing:.4g} in\n    1,000 steps)" in README
 
 
 def test_gridworld_table_matches_the_suite_summary():
@@ -435,48 +515,40 @@ def test_highway_results_table_matches_the_summary():
 
 
 def test_robot_wall_times_are_those_of_the_committed_runs():
-    """The README's per-robot wall times are the range of the committed unconstrained runs' `wall_s`."""
-    sentence = re.search(r"The committed unconstrained runs \(1M steps.*?\(`wall_s`", README, re.S)[0]
+    """The README's robot wall times: the suite's total by platform, and the committed unconstrained runs' range."""
+    sentence = re.search(r"The committed\s+unconstrained runs \(1M steps.*?\(`wall_s`", README, re.S)[0]
     quoted = {robot: (int(a), int(b)) for robot, a, b in re.findall(r"(\w+) (\d+)–(\d+) s", sentence)}
     walls: dict[str, list[float]] = {}
     for path, m in complete_manifests("*/unconstrained/*/manifest.json"):
         walls.setdefault(path.parts[-4].split("-")[0], []).append(m["wall_s"])
     assert quoted == {robot: (round(min(w)), round(max(w))) for robot, w in walls.items()}
-    # The estimate for the runs the interim report lacks: each at its robot's mean unconstrained wall time there.
-    from benchmark.suite import load_suite
-
-    s = pd.read_csv(RESULTS / "mujoco-interim" / "summary.csv")
-    suite = pd.Series([c.task for c in load_suite(ROOT / "benchmark" / "suites" / "mujoco.toml").runs])
-    left = suite.value_counts() - s.groupby("task").size().reindex(suite.unique(), fill_value=0)
+    # The suite's total and its split by the platform each manifest names.
+    prov = json.loads((ROBOTS / "provenance.json").read_text())
+    by_platform: dict[str, list[float]] = {}
+    for _, m in complete_manifests("*/*/*/manifest.json"):
+        by_platform.setdefault(re.search(r"-fc-(v\d+)-", m["platform"])[1], []).append(m["wall_s"])
+    assert sum(map(len, by_platform.values())) == prov["runs"]
+    assert sum(map(sum, by_platform.values())) == pytest.approx(prov["run_wall_s"], abs=1)
+    split = ", ".join(f"{len(w)}{' runs' if not i else ''} ({sum(w) / 3600:.1f} h) on{' platform' if not i else ''} "
+                      f"`…-{v}-…`" for i, (v, w) in enumerate(sorted(by_platform.items())))  # fmt: skip
+    text = " ".join(README.split())
+    assert f"took {prov['run_wall_s'] / 3600:.1f} h of their own wall time" in text
+    assert f"from {prov['first_start'][:10]} {prov['first_start'][11:16]} to {prov['last_end'][:10]} " \
+           f"{prov['last_end'][11:16]} UTC" in text  # fmt: skip
+    assert split.rsplit(", ", 1)[0] + " and " + split.rsplit(", ", 1)[1] in text, split
+    # The slower VM's pace: Walker2d's fixed penalties split by the platform their manifests name.
+    s = pd.read_csv(ROBOTS / "summary.csv")
     mean = s[s["label"] == "unconstrained"].groupby("task")["wall_s"].mean()
-    hours = (left * mean).sum() / 3600
-    assert (
-        f"the {left.sum()} runs left would take about {round(hours)} hours of one core, {round(hours / 2)} on" in README
-    )
     walker = s[s["task"] == "Walker2d-Torque-v1"]
     assert f"took up to {walker[walker['algo'] == 'fixed']['wall_s'].max():.0f} s per run" in README
     assert f"unconstrained runs took {mean['Walker2d-Torque-v1']:.0f} s on average" in README
-    # The slower VM's pace: Walker2d's fixed penalties split by the platform their manifests name.
     slow: dict[bool, list[float]] = {True: [], False: []}
     for _, m in complete_manifests("Walker2d-Torque-v1/fixed-*/*/manifest.json"):
         slow[AVX2_VM in m["platform"]].append(m["wall_s"])
     on = {k: (len(v), sum(v) / len(v)) for k, v in slow.items()}
-    ratio = on[True][1] / mean["Walker2d-Torque-v1"]
     assert (
         f"its {on[True][0]} Walker2d fixed-penalty runs took {on[True][1]:.0f} s on average, against "
-        f"{on[False][1]:.0f} s for the {on[False][0]} run on the other VMs. At\nthat ratio to the unconstrained mean "
-        f"({ratio:.1f}×), the {left.sum()} runs left would take about {round(hours * ratio)} hours of one core there."
-    ) in README
-    # The AVX-512 AMD VM's pace: HalfCheetah's fixed penalties, all made there.
-    fast = [m["wall_s"] for _, m in complete_manifests("HalfCheetah-Torque-v1/fixed-*/*/manifest.json")
-            if AMD_AVX512_VM in m["platform"]]  # fmt: skip
-    cheetah = mean["HalfCheetah-Torque-v1"]
-    ratio = np.mean(fast) / cheetah
-    assert (
-        f"HalfCheetah's {len(fast)} fixed-penalty runs took {np.mean(fast):.0f} s on average (median "
-        f"{np.median(fast):.0f} s; the four\nlongest, {sorted(fast)[-4]:.0f}–{max(fast):.0f} s, ran beside a "
-        f"`make test`), where HalfCheetah's unconstrained runs took {cheetah:.0f} s on average. At that\nratio "
-        f"({ratio:.1f}×), the {left.sum()} runs left would take about {round(hours * ratio)} hours of one core there."
+        f"{on[False][1]:.0f} s for the {on[False][0]} run on the other VMs."
     ) in README
 
 
