@@ -252,9 +252,10 @@ def test_ant_numbers_come_from_the_committed_runs_and_report():
               ("fixed-10", "fixed-100", "rcpo", "pid", "rcpo-margin0.3", "fixed-10-lagrangian")}  # fmt: skip
     assert f"the median evaluation episode lasts {median['fixed-10']} and {median['fixed-100']} steps" in README
     assert f"median episodes of {median['rcpo']}, {median['pid']} and {median['rcpo-margin0.3']} steps" in README
-    assert f"with return 482.2 in episodes of median {median['fixed-10-lagrangian']} steps" in README
+    text = " ".join(README.split())
+    assert f"return 482.2 in episodes of median {median['fixed-10-lagrangian']} steps" in text
     mean_action = eval_lengths(task, "fixed-10-lagrangian", "deterministic").median()
-    assert f"at 889.1, in episodes of median {mean_action:g} steps" in README
+    assert f"at 889.1, in episodes of median {mean_action:g} steps" in text
     rows = rows_at(pd.read_csv(ROBOTS / "summary.csv"), task, 0.25)
     classic = [rows[label] for label in ("fixed-10", "fixed-100")]
     assert (
@@ -267,7 +268,6 @@ def test_ant_numbers_come_from_the_committed_runs_and_report():
     lag = rows["fixed-10-lagrangian"]
     assert (lag.mark, lag.feasible, f"{lag.ret.estimate:.4g}") == ("unclear", 1, "482.2")
     assert (lag.det_mark, f"{lag.det_return.estimate:.4g}", lag.det_below_do_nothing) == ("feasible", "889.1", True)
-    text = " ".join(README.split())
     assert f"ends at torque {interval_text(lag.constraint)} (~, 1 of 5 seeds feasible)" in text
     assert f"it is feasible, {interval_text(lag.det_constraint)} ✓, at 889.1" in text
     weak_labels = re.compile(r"unconstrained|fixed-(1e-05|0\.1|1)(-lagrangian)?")  # λ ≤ 1, both shapes
@@ -298,6 +298,29 @@ def test_ant_numbers_come_from_the_committed_runs_and_report():
         f"{final_length:g} steps)" in README
     )
     assert set(eval_lengths(task, "do-nothing")) == {1000}
+    # fixed-10-lagrangian's training chunks per seed: first, at 409,600 env steps, last; and the break-even torques.
+    curves = pd.read_csv(ROBOTS / "curves.csv")
+    chunks = curves[(curves["task"] == task) & (curves["label"] == "fixed-10-lagrangian")]
+    chunks = chunks.pivot_table(index=["seed", "env_steps"], columns="metric", values="value").reset_index()
+    at = {k: chunks.groupby("seed").nth(i) for k, i in (("first", 0), ("last", -1))}
+    at["mid"] = chunks[chunks["env_steps"] == 409_600]
+    assert all(len(v) == 5 for v in at.values())
+
+    def span(x: pd.Series, fmt: str) -> str:
+        return f"{x.min():{fmt}}–{x.max():{fmt}}"
+
+    assert (
+        f"shrink from {span(at['first']['ep_length'], '.0f')} steps to {span(at['mid']['ep_length'], '.0f')} at" in text
+    )
+    assert (
+        f"lengthen again: {span(at['last']['ep_length'], '.0f')} steps in the last chunk, at torque "
+        f"{span(at['last']['constraint_estimate'], '.3f')}." in text
+    )
+    assert f"nears α + 1/λ = {0.25 + 1 / 10:.2f}" in text
+    assert (
+        f"pays only below 0.25 + {ret / final_length:.2f}/{lam:g} = {0.25 + ret / final_length / lam:.3f}, and its "
+        f"torque is {cost:g}" in text
+    )
     assert f"a standing ant's {nothing / 1000:.2f} (do-nothing: {nothing:.4g} in\n    1,000 steps)" in README
 
 
