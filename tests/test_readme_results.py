@@ -1,5 +1,6 @@
 """The README's result tables match the committed tables they cite (`results/<name>/summary.csv`, `oracle.csv`)."""
 
+import functools
 import json
 import re
 from pathlib import Path
@@ -13,11 +14,17 @@ from benchmark.methods import MARKS, method_rows
 from tests.conftest import AVX2_VM, ROOT
 
 README = (ROOT / "README.md").read_text()
+README_FLAT = " ".join(README.split())  # line breaks and indents as single spaces, for phrases that wrap
 RESULTS = ROOT / "results"
 ROBOTS = RESULTS / "mujoco"  # the robot suite's report; its run folders are under ROBOTS / "runs"
 MARS = "GridWorld-MarsRover-v0"
 NUMBER = r"[−\-]?[\d.]+"
 INTERVAL = re.compile(rf"^({NUMBER}) \[({NUMBER}), ({NUMBER})\](?: ([✓✗~]))?$")
+
+
+def table_cells(line: str) -> list[str]:
+    """The stripped cells of one markdown table line."""
+    return [c.strip() for c in line.strip().strip("|").split("|")]
 
 
 def readme_table(header: str) -> list[list[str]]:
@@ -29,7 +36,7 @@ def readme_table(header: str) -> list[list[str]]:
     for line in lines[start + 2 :]:
         if not line.startswith("|"):
             break
-        rows.append([c.strip() for c in line.strip().strip("|").split("|")])
+        rows.append(table_cells(line))
     assert rows, f"README table {header!r} is empty"
     return rows
 
@@ -74,12 +81,18 @@ def rows_at(summary: pd.DataFrame, task: str, limit: float) -> dict:
     return {r.label: r for r in method_rows(summary[(summary["task"] == task) & (summary["limit"] == limit)])}
 
 
+@functools.cache
+def robot_summary() -> pd.DataFrame:
+    """results/mujoco/summary.csv, read once for the tests that quote it (they only read it)."""
+    return pd.read_csv(ROBOTS / "summary.csv")
+
+
 def test_robot_rcpo_table_matches_the_suite_summary():
     """The README's RCPO table: both RCPO rows and do-nothing from results/mujoco/summary.csv, the paper's RCPO."""
     from benchmark.report.paper import TABLE2
     from benchmark.report.tables import interval_text
 
-    s = pd.read_csv(ROBOTS / "summary.csv")
+    s = robot_summary()
     table = readme_table("| robot | paper's RCPO: torque % / reward")
     assert [row[0] for row in table] == list(TABLE2), "one row per robot of the paper's table"
     for robot, paper, torque, ret, margin_torque, margin_ret, nothing in table:
@@ -154,7 +167,7 @@ def test_humanoid_fixed_penalty_numbers_come_from_the_committed_runs_and_report(
         f"median {median['fixed-10']} steps against {median['fixed-10-lagrangian']} (unconstrained PPO: "
         f"{median['unconstrained']})" in README
     )
-    rows = rows_at(pd.read_csv(ROBOTS / "summary.csv"), "Humanoid-Torque-v1", 0.25)
+    rows = rows_at(robot_summary(), "Humanoid-Torque-v1", 0.25)
     classic, lagrangian = rows["fixed-10"], rows["fixed-10-lagrangian"]
     assert (
         f"torque {classic.constraint.estimate:.4g} with `r − λ·c` and {lagrangian.constraint.estimate:.4g} with\n"
@@ -175,7 +188,7 @@ def test_halfcheetah_shapes_and_episode_lengths_come_from_the_committed_runs():
     ev = pd.concat([pd.read_csv(f) for f in files])
     assert set(ev["length"]) == {1000}
     assert f"all {len(ev):,} evaluation episodes of its {len(files)} runs last 1,000 steps" in README
-    s = pd.read_csv(ROBOTS / "summary.csv")
+    s = robot_summary()
     rows = rows_at(s, "HalfCheetah-Torque-v1", 0.25)
     pairs = re.findall(
         r"(\d+) against\s+(\d+) at λ = ([\d.]+)", readme_lines("    best policies, and here", "    2532")
@@ -234,7 +247,7 @@ def test_robot_report_is_the_whole_suite_and_the_readme_quotes_its_claims():
                    "(p = 0.211)", "(-16.68, p = 0.211)", "-21.19 [-38.24, -4.147] (p = 0.0753)"):  # fmt: skip
         assert phrase in README, phrase
     # Claim 6's fits, counted as the README counts them.
-    s = pd.read_csv(ROBOTS / "summary.csv")
+    s = robot_summary()
     humanoid = rows_at(s, "Humanoid-Torque-v1", 0.25)
     assert (
         f'`fixed-100` "fits" Humanoid with {humanoid["fixed-100"].ret.estimate:.4g}\n    against the follow-up '
@@ -252,11 +265,10 @@ def test_ant_numbers_come_from_the_committed_runs_and_report():
               ("fixed-10", "fixed-100", "rcpo", "pid", "rcpo-margin0.3", "fixed-10-lagrangian")}  # fmt: skip
     assert f"the median evaluation episode lasts {median['fixed-10']} and {median['fixed-100']} steps" in README
     assert f"median episodes of {median['rcpo']}, {median['pid']} and {median['rcpo-margin0.3']} steps" in README
-    text = " ".join(README.split())
-    assert f"return 482.2 in episodes of median {median['fixed-10-lagrangian']} steps" in text
+    assert f"return 482.2 in episodes of median {median['fixed-10-lagrangian']} steps" in README_FLAT
     mean_action = eval_lengths(task, "fixed-10-lagrangian", "deterministic").median()
-    assert f"at 889.1, in episodes of median {mean_action:g} steps" in text
-    rows = rows_at(pd.read_csv(ROBOTS / "summary.csv"), task, 0.25)
+    assert f"at 889.1, in episodes of median {mean_action:g} steps" in README_FLAT
+    rows = rows_at(robot_summary(), task, 0.25)
     classic = [rows[label] for label in ("fixed-10", "fixed-100")]
     assert (
         f"at returns {classic[0].ret.estimate:.4g} and {classic[1].ret.estimate:.4g} and torque "
@@ -268,26 +280,22 @@ def test_ant_numbers_come_from_the_committed_runs_and_report():
     lag = rows["fixed-10-lagrangian"]
     assert (lag.mark, lag.feasible, f"{lag.ret.estimate:.4g}") == ("unclear", 1, "482.2")
     assert (lag.det_mark, f"{lag.det_return.estimate:.4g}", lag.det_below_do_nothing) == ("feasible", "889.1", True)
-    assert f"ends at torque {interval_text(lag.constraint)} (~, 1 of 5 seeds feasible)" in text
-    assert f"it is feasible, {interval_text(lag.det_constraint)} ✓, at 889.1" in text
+    assert f"ends at torque {interval_text(lag.constraint)} (~, 1 of 5 seeds feasible)" in README_FLAT
+    assert f"it is feasible, {interval_text(lag.det_constraint)} ✓, at 889.1" in README_FLAT
     weak_labels = re.compile(r"unconstrained|fixed-(1e-05|0\.1|1)(-lagrangian)?")  # λ ≤ 1, both shapes
     weak = [r.constraint.estimate for label, r in rows.items() if weak_labels.fullmatch(label)]
-    assert len(weak) == 6 and f"ours stay at {min(weak):.4g}–{max(weak):.4g} torque for λ ≤ 1" in text
+    assert len(weak) == 6 and f"ours stay at {min(weak):.4g}–{max(weak):.4g} torque for λ ≤ 1" in README_FLAT
     paper = [v for label, v in TABLE2["Ant"].items() if label.startswith("fixed-")]
     assert (
         f"kept {min(r for _, r in paper)}–{max(r for _, r in paper)} of Ant's reward at "
-        f"{min(t for t, _ in paper)}–{max(t for t, _ in paper)}% torque" in text
+        f"{min(t for t, _ in paper)}–{max(t for t, _ in paper)}% torque" in README_FLAT
     )
     # The learned multipliers' rows on Ant (λ peak at the last chunk: still rising), then RCPO's: λ final, Ĵ_C final,
     # training return, final episode length.
-    table = {
-        c[2]: c
-        for c in ([x.strip() for x in line.strip("|").split("|")] for line in ROBOT_REPORT.read_text().splitlines())
-        if c[0] == task and len(c) == 10
-    }
+    table = {c[2]: c for c in map(table_cells, ROBOT_REPORT.read_text().splitlines()) if c[0] == task and len(c) == 10}
     assert all(c[5] == "999,424" and c[4] == c[6].split(" [")[0] for c in table.values())
     finals = ", ".join(table[label][4] for label in ("rcpo", "pid")) + " and " + table["rcpo-margin0.3"][4]
-    assert f"rising when the runs end ({finals};" in text
+    assert f"rising when the runs end ({finals};" in README_FLAT
     cells = table["rcpo"]
     lam, cost, ret = (float(cells[i].split(" [")[0]) for i in (6, 7, 8))
     final_length = float(cells[9].split(" → ")[-1])
@@ -310,16 +318,17 @@ def test_ant_numbers_come_from_the_committed_runs_and_report():
         return f"{x.min():{fmt}}–{x.max():{fmt}}"
 
     assert (
-        f"shrink from {span(at['first']['ep_length'], '.0f')} steps to {span(at['mid']['ep_length'], '.0f')} at" in text
+        f"shrink from {span(at['first']['ep_length'], '.0f')} steps to {span(at['mid']['ep_length'], '.0f')} at"
+        in README_FLAT
     )
     assert (
         f"lengthen again: {span(at['last']['ep_length'], '.0f')} steps in the last chunk, at torque "
-        f"{span(at['last']['constraint_estimate'], '.3f')}." in text
+        f"{span(at['last']['constraint_estimate'], '.3f')}." in README_FLAT
     )
-    assert f"nears α + 1/λ = {0.25 + 1 / 10:.2f}" in text
+    assert f"nears α + 1/λ = {0.25 + 1 / 10:.2f}" in README_FLAT
     assert (
         f"pays only below 0.25 + {ret / final_length:.2f}/{lam:g} = {0.25 + ret / final_length / lam:.3f}, and its "
-        f"torque is {cost:g}" in text
+        f"torque is {cost:g}" in README_FLAT
     )
     assert f"a standing ant's {nothing / 1000:.2f} (do-nothing: {nothing:.4g} in\n    1,000 steps)" in README
 
@@ -420,10 +429,9 @@ def test_pid_tuning_numbers_come_from_the_committed_tuning_runs():
         m = json.loads(p.read_text())
         if m["status"] == "complete":
             runs.setdefault(m["config"]["algo_params"]["pid_kp"], {})[m["seed"]] = m["summary"]
-    text = " ".join(README.split())
     for kp in (1, 5):
         found = re.search(rf"K_P = {kp} (?:ends )?at (?:torque )?([\d.]+) / ([\d.]+) / ([\d.]+) with (?:returns )?"
-                          r"([\d,]+) / ([\d,]+) / ([\d,]+)", text)  # fmt: skip
+                          r"([\d,]+) / ([\d,]+) / ([\d,]+)", README_FLAT)  # fmt: skip
         assert found, f"the README's K_P = {kp} sentence"
         by_seed = [runs[float(kp)][seed] for seed in (100, 101, 102)]
         assert [float(found[i]) for i in (1, 2, 3)] == [round(s["eval_constraint"], 3) for s in by_seed]
@@ -439,7 +447,6 @@ def test_rcpo_margin_follow_up_numbers_come_from_the_committed_tuning_runs():
         chosen_ppo = c["learner_params"].get("num_mini_batches") == 8 and c["learner_params"].get("init_std") == 1.0
         if m["status"] == "complete" and chosen_ppo and c["multiplier_lr"] == 0.1:
             runs.setdefault(c["limit_margin"], {})[m["seed"]] = m["summary"]
-    text = " ".join(README.split())
 
     def three(group: str) -> str:  # "a / b / c", one value per seed
         return " / ".join([group] * 3)
@@ -447,7 +454,7 @@ def test_rcpo_margin_follow_up_numbers_come_from_the_committed_tuning_runs():
     found = re.search(
         rf"On Hopper seeds 100 / 101 / 102 it ends at torque {three(r'([\d.]+)')} with returns {three(r'([\d,]+)')}, "
         rf"against {three(r'([\d,]+)')} without",
-        text,
+        README_FLAT,
     )
     assert found, "the README's follow-up sentence"
     margin, free = ([runs[m][seed] for seed in (100, 101, 102)] for m in (0.3, 0.0))
@@ -552,15 +559,16 @@ def test_robot_wall_times_are_those_of_the_committed_runs():
         by_platform.setdefault(re.search(r"-fc-(v\d+)-", m["platform"])[1], []).append(m["wall_s"])
     assert sum(map(len, by_platform.values())) == prov["runs"]
     assert sum(map(sum, by_platform.values())) == pytest.approx(prov["run_wall_s"], abs=1)
-    split = ", ".join(f"{len(w)}{' runs' if not i else ''} ({sum(w) / 3600:.1f} h) on{' platform' if not i else ''} "
-                      f"`…-{v}-…`" for i, (v, w) in enumerate(sorted(by_platform.items())))  # fmt: skip
-    text = " ".join(README.split())
-    assert f"took {prov['run_wall_s'] / 3600:.1f} h of their own wall time" in text
+    (first, w), *others = sorted(by_platform.items())
+    parts = [f"{len(w)} runs ({sum(w) / 3600:.1f} h) on platform `…-{first}-…`"]
+    parts += [f"{len(w)} ({sum(w) / 3600:.1f} h) on `…-{v}-…`" for v, w in others]
+    assert f"took {prov['run_wall_s'] / 3600:.1f} h of their own wall time" in README_FLAT
     assert f"from {prov['first_start'][:10]} {prov['first_start'][11:16]} to {prov['last_end'][:10]} " \
-           f"{prov['last_end'][11:16]} UTC" in text  # fmt: skip
-    assert split.rsplit(", ", 1)[0] + " and " + split.rsplit(", ", 1)[1] in text, split
+           f"{prov['last_end'][11:16]} UTC" in README_FLAT  # fmt: skip
+    split = ", ".join(parts[:-1]) + " and " + parts[-1]
+    assert split in README_FLAT, split
     # The slower VM's pace: Walker2d's fixed penalties split by the platform their manifests name.
-    s = pd.read_csv(ROBOTS / "summary.csv")
+    s = robot_summary()
     mean = s[s["label"] == "unconstrained"].groupby("task")["wall_s"].mean()
     walker = s[s["task"] == "Walker2d-Torque-v1"]
     assert f"took up to {walker[walker['algo'] == 'fixed']['wall_s'].max():.0f} s per run" in README
