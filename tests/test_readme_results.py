@@ -420,6 +420,36 @@ def test_robot_tuning_numbers_come_from_the_committed_tuning_runs():
     assert {int(rcpo[2].replace(",", "")), int(rcpo[3].replace(",", ""))} <= returns
 
 
+def test_swimmer_diagnostics_in_the_readme_are_the_committed_runs():
+    """Each Swimmer return the README's diagnostics bullet quotes is the stochastic return, rounded, of the held-out
+    run with that setting and seed in results/mujoco-diagnostics/runs; no other Swimmer diagnostic exists."""
+    import json
+
+    runs = {}
+    for p in (RESULTS / "mujoco-diagnostics" / "runs" / "Swimmer-Torque-v1").rglob("manifest.json"):
+        m = json.loads(p.read_text())
+        lp = m["config"]["learner_params"]
+        key = (lp["num_mini_batches"], lp["gamma"], lp["return_normalization"], m["seed"])
+        runs[key] = round(m["summary"]["eval_return"])
+    text = README_FLAT.split("- Nor is it why Swimmer misses its floor")[1]
+    found = re.search(
+        r"mini-batches gave (\d+) \(seed 100\), rl-zoo's Swimmer discount γ = 0.9999 gave (\d+) \(seed 100\), "
+        r"and that discount with the reward unscaled, as rl-zoo runs it, gave (\d+) and (\d+) \(seeds 100, 101\)",
+        text,
+    )
+    assert found, text
+    expected = {
+        (32, 0.99, True, 100): 1,
+        (8, 0.9999, True, 100): 2,
+        (8, 0.9999, False, 100): 3,
+        (8, 0.9999, False, 101): 4,
+    }
+    assert set(runs) == set(expected)
+    for key, group in expected.items():
+        assert int(found[group]) == runs[key], key
+    assert all(r < 75 for r in runs.values()), "the README says none reaches the floor"
+
+
 def test_pid_tuning_numbers_come_from_the_committed_tuning_runs():
     """The README's PID-Lagrangian gain choice quotes the final torque and return of the pid tuning runs."""
     import json
