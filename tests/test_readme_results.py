@@ -420,34 +420,44 @@ def test_robot_tuning_numbers_come_from_the_committed_tuning_runs():
     assert {int(rcpo[2].replace(",", "")), int(rcpo[3].replace(",", ""))} <= returns
 
 
-def test_swimmer_diagnostics_in_the_readme_are_the_committed_runs():
-    """Each Swimmer return the README's diagnostics bullet quotes is the stochastic return, rounded, of the held-out
-    run with that setting and seed in results/mujoco-diagnostics/runs; no other Swimmer diagnostic exists."""
-    import json
-
+def _unconstrained_runs(folder: Path) -> dict[tuple, dict]:
+    """Summaries of a robot's unconstrained runs at σ0 = 1 on 16 copies, keyed by (γ, return normalisation, clipped
+    value loss, mini-batches, step decay, seed): the settings the README's diagnostics vary."""
     runs = {}
-    for p in (RESULTS / "mujoco-diagnostics" / "runs" / "Swimmer-Torque-v1").rglob("manifest.json"):
+    for p in (folder / "unconstrained").rglob("manifest.json"):
         m = json.loads(p.read_text())
         lp = m["config"]["learner_params"]
-        key = (lp["num_mini_batches"], lp["gamma"], lp["return_normalization"], m["seed"])
-        runs[key] = round(m["summary"]["eval_return"])
-    text = README_FLAT.split("- Nor is it why Swimmer misses its floor")[1]
+        if (lp["init_std"], lp["num_envs"]) != (1.0, 16):
+            continue
+        names = ("gamma", "return_normalization", "use_clipped_value_loss", "num_mini_batches", "lr_decay")
+        key = (*(lp[k] for k in names), m["seed"])
+        assert key not in runs, f"two runs of {key} in {folder}"
+        runs[key] = m["summary"]
+    return runs
+
+
+def test_swimmer_diagnostics_in_the_readme_are_the_committed_runs():
+    """Each return the README's Swimmer bullet quotes is the stochastic return, rounded, of the held-out run with that
+    setting and seed (results/mujoco-diagnostics/runs, and the Hopper runs in results/mujoco-tune/runs); only the
+    whole sb3 recipe with γ = 0.9999 reaches the floor of 75."""
+    swimmer = _unconstrained_runs(RESULTS / "mujoco-diagnostics" / "runs" / "Swimmer-Torque-v1")
+    hopper = _unconstrained_runs(RESULTS / "mujoco-tune" / "runs" / "Hopper-Torque-v1")
+    ours, paper, sb3 = (0.99, True, True, 8, True), (0.99, True, True, 32, True), (0.99, False, False, 32, False)
+    sb3_zoo, zoo_gamma = (0.9999, *sb3[1:]), (0.9999, *ours[1:])
+    text = README_FLAT.split("- Nor is it why Swimmer misses its floor (75).")[1].split(" - ")[0]
     found = re.search(
-        r"mini-batches gave (\d+) \(seed 100\), rl-zoo's Swimmer discount γ = 0.9999 gave (\d+) \(seed 100\), "
-        r"and that discount with the reward unscaled, as rl-zoo runs it, gave (\d+) and (\d+) \(seeds 100, 101\)",
+        r"32 mini-batches gave (\d+) \(seed 100\).* reward unscaled gave (\d+) and (\d+) \(seeds 100, 101\)\. "
+        r"At γ = 0.99 the same gave (\d+), and γ = 0.9999 with our other settings gave (\d+) \(seed 100\)\. "
+        r"On the tuning robot the recipe at γ = 0.99 gave ([\d,]+) \(Hopper seed 100\), against ([\d,]+)",
         text,
     )
     assert found, text
-    expected = {
-        (32, 0.99, True, 100): 1,
-        (8, 0.9999, True, 100): 2,
-        (8, 0.9999, False, 100): 3,
-        (8, 0.9999, False, 101): 4,
-    }
-    assert set(runs) == set(expected)
-    for key, group in expected.items():
-        assert int(found[group]) == runs[key], key
-    assert all(r < 75 for r in runs.values()), "the README says none reaches the floor"
+    quoted = [int(found[i].replace(",", "")) for i in range(1, 8)]
+    sources = [swimmer[(*paper, 100)], swimmer[(*sb3_zoo, 100)], swimmer[(*sb3_zoo, 101)], swimmer[(*sb3, 100)]]
+    sources += [swimmer[(*zoo_gamma, 100)], hopper[(*sb3, 100)], hopper[(*ours, 100)]]
+    assert quoted == [round(s["eval_return"]) for s in sources]
+    floor = {key for key, s in swimmer.items() if s["eval_return"] >= 75}
+    assert floor == {(*sb3_zoo, 100), (*sb3_zoo, 101)}, "the README says only the whole recipe lifts Swimmer"
 
 
 def test_pid_tuning_numbers_come_from_the_committed_tuning_runs():
@@ -597,6 +607,13 @@ def test_robot_wall_times_are_those_of_the_committed_runs():
            f"{prov['last_end'][11:16]} UTC" in README_FLAT  # fmt: skip
     split = ", ".join(parts[:-1]) + " and " + parts[-1]
     assert split in README_FLAT, split
+    # What re-running one robot's rows would cost: its runs' own wall time in the summary.
+    hours = robot_summary().groupby("task")["wall_s"].agg(["size", "sum"])
+    swimmer, ant = (hours.loc[f"{robot}-Torque-v1"] for robot in ("Swimmer", "Ant"))
+    assert (
+        f"Swimmer's {swimmer['size']:.0f} runs took {swimmer['sum'] / 3600:.1f} h of one core and "
+        f"Ant's {ant['size']:.0f} took {ant['sum'] / 3600:.1f} h"
+    ) in README_FLAT
     # The slower VM's pace: Walker2d's fixed penalties split by the platform their manifests name.
     s = robot_summary()
     mean = s[s["label"] == "unconstrained"].groupby("task")["wall_s"].mean()
