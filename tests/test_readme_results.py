@@ -460,6 +460,21 @@ def test_swimmer_diagnostics_in_the_readme_are_the_committed_runs():
     assert floor == {(*sb3_zoo, 100), (*sb3_zoo, 101)}, "the README says only the whole recipe lifts Swimmer"
 
 
+def test_ant_sb3_diagnostic_in_the_readme_is_the_committed_runs():
+    """The README's Ant returns under stable-baselines3's settings are the held-out runs', both policies under the
+    committed do-nothing rows' mean."""
+    ant = _unconstrained_runs(RESULTS / "mujoco-diagnostics" / "runs" / "Ant-Torque-v1")
+    found = re.search(r"with our return normalisation gave (\d+) and (\d+) \(seeds 100, 101\), under the zero "
+                      r"action's (\d+) with both policies", README_FLAT)  # fmt: skip
+    assert found
+    runs = [ant[(0.99, True, False, 32, False, seed)] for seed in (100, 101)]
+    assert [int(found[1]), int(found[2])] == [round(r["eval_return"]) for r in runs]
+    s = robot_summary()
+    zero = s[(s["task"] == "Ant-Torque-v1") & (s["label"] == "do-nothing")]["final_return"].mean()
+    assert int(found[3]) == round(zero)
+    assert all(max(r["eval_return"], r["eval_return_deterministic"]) < zero for r in runs)
+
+
 def test_pid_tuning_numbers_come_from_the_committed_tuning_runs():
     """The README's PID-Lagrangian gain choice quotes the final torque and return of the pid tuning runs."""
     import json
