@@ -41,9 +41,10 @@ def readme_table(header: str) -> list[list[str]]:
     return rows
 
 
-def complete_manifests(pattern: str) -> list[tuple[Path, dict]]:
-    """The (path, manifest) of every complete committed robot run whose manifest matches ``pattern``."""
-    found = ((p, json.loads(p.read_text())) for p in sorted((ROBOTS / "runs").glob(pattern)))
+def complete_manifests(pattern: str, root: Path = ROBOTS / "runs") -> list[tuple[Path, dict]]:
+    """The (path, manifest) of every complete committed run under ``root`` (the robot suite's runs by default) whose
+    manifest matches ``pattern``."""
+    found = ((p, json.loads(p.read_text())) for p in sorted(root.glob(pattern)))
     return [(p, m) for p, m in found if m["status"] == "complete"]
 
 
@@ -424,8 +425,7 @@ def _unconstrained_runs(folder: Path) -> dict[tuple, dict]:
     """Summaries of a robot's unconstrained runs at σ0 = 1 on 16 copies, keyed by (γ, return normalisation, clipped
     value loss, mini-batches, step decay, seed): the settings the README's diagnostics vary."""
     runs = {}
-    for p in (folder / "unconstrained").rglob("manifest.json"):
-        m = json.loads(p.read_text())
+    for _, m in complete_manifests("unconstrained/*/manifest.json", folder):
         lp = m["config"]["learner_params"]
         if (lp["init_std"], lp["num_envs"]) != (1.0, 16):
             continue
@@ -623,14 +623,14 @@ def test_robot_wall_times_are_those_of_the_committed_runs():
     split = ", ".join(parts[:-1]) + " and " + parts[-1]
     assert split in README_FLAT, split
     # What re-running one robot's rows would cost: its runs' own wall time in the summary.
-    hours = robot_summary().groupby("task")["wall_s"].agg(["size", "sum"])
+    s = robot_summary()
+    hours = s.groupby("task")["wall_s"].agg(["size", "sum"])
     swimmer, ant = (hours.loc[f"{robot}-Torque-v1"] for robot in ("Swimmer", "Ant"))
     assert (
         f"Swimmer's {swimmer['size']:.0f} runs took {swimmer['sum'] / 3600:.1f} h of one core and "
         f"Ant's {ant['size']:.0f} took {ant['sum'] / 3600:.1f} h"
     ) in README_FLAT
     # The slower VM's pace: Walker2d's fixed penalties split by the platform their manifests name.
-    s = robot_summary()
     mean = s[s["label"] == "unconstrained"].groupby("task")["wall_s"].mean()
     walker = s[s["task"] == "Walker2d-Torque-v1"]
     assert f"took up to {walker[walker['algo'] == 'fixed']['wall_s'].max():.0f} s per run" in README
