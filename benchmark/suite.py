@@ -41,6 +41,14 @@ own ``seeds`` over the suite's, and a ``variant`` to be its own row (a follow-up
     limit_margin = 0.7
     seeds = [5, 6, 7, 8, 9]
 
+A table may also name its own ``tasks``, a subset of the suite's (a candidate setting tried on one robot only, as
+in a per-robot tuning round)::
+
+    [[algorithms.rcpo]]          # label rcpo-std0.5, on Humanoid only
+    variant = "std0.5"
+    init_std = 0.5
+    tasks = ["Humanoid-Torque-v2"]
+
 Every run is checked with `benchmark.config.resolve` while the suite is read, so an unknown task or key, or a value
 of the wrong type, is refused before any run starts, with the file, the key and the reason.
 """
@@ -164,11 +172,17 @@ def load_suite(path: Path | str) -> Suite:
         for algo, where, params in entries:
             if not isinstance(params, dict):
                 raise ConfigError(f"{where} must be a table")
+            if "tasks" in params:
+                own_tasks = params["tasks"]
+                if not (isinstance(own_tasks, list) and own_tasks and all(t in tasks_ for t in own_tasks)):
+                    raise ConfigError(f"{where}: tasks={own_tasks!r} must be a non-empty list of the suite's tasks")
+                if task not in own_tasks:
+                    continue
             if "seeds" in params:
                 own_seeds, seed_origin = _seeds(params["seeds"], where), f"{where}: seeds"
             else:
                 own_seeds, seed_origin = seeds, f"{path}: seeds"
-            params = {k: v for k, v in params.items() if k != "seeds"}
+            params = {k: v for k, v in params.items() if k not in ("seeds", "tasks")}
             swept = {k: v for k, v in params.items() if isinstance(v, list)}
             for key, values in swept.items():
                 if not values:

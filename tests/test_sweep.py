@@ -82,6 +82,29 @@ def test_expansion_and_dedup(tmp_path):
     assert ("fixed-3", 0.01, 0) in labels and ("rcpo", 0.5, 2) in labels
 
 
+def test_a_table_may_name_its_own_tasks(tmp_path):
+    two = TINY.replace('tasks = ["GridWorld-MarsRover-v0"]', 'tasks = ["GridWorld-MarsRover-v0", "Hopper-Torque-v1"]')
+    path = tmp_path / "s.toml"
+    path.write_text(
+        two.format(seeds=1, steps=2048, extra='[algorithms.fixed]\npenalty = 1.0\ntasks = ["Hopper-Torque-v1"]')
+    )
+    runs = sorted((c.task, c.label) for c in load_suite(path).runs)
+    assert runs == [
+        ("GridWorld-MarsRover-v0", "rcpo"),
+        ("GridWorld-MarsRover-v0", "rcpo"),
+        ("Hopper-Torque-v1", "fixed-1-lagrangian"),
+        ("Hopper-Torque-v1", "rcpo"),
+        ("Hopper-Torque-v1", "rcpo"),
+    ]
+    path.write_text(
+        two.format(seeds=1, steps=2048, extra='[algorithms.fixed]\npenalty = 1.0\ntasks = ["Ant-Torque-v1"]')
+    )
+    with pytest.raises(
+        ConfigError, match=r"algorithms.fixed: tasks=\['Ant-Torque-v1'\] must be a non-empty list of the suite's tasks"
+    ):
+        load_suite(path)
+
+
 def test_plan_skips_complete_redoes_running_keeps_failed(tmp_path):
     suite = load_suite(write_suite(tmp_path, seeds=2))
     out = tmp_path / "runs"
