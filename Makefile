@@ -25,7 +25,7 @@ RCPO := $(PY) -m benchmark
 PYTEST = $(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal
 CI_RUNS := .cache/compare-ci
 
-.PHONY: help setup demo test test-fast test-cluster lint format clean compare-ci reference readme reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco bench bench-baseline highway-fidelity robots-fidelity reproduce-highway report-highway omnisafe-env peer-omnisafe velocity-fidelity
+.PHONY: help setup demo test test-fast test-cluster lint format clean compare-ci reference readme reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco bench bench-baseline highway-fidelity robots-fidelity reproduce-highway report-highway reproduce-pointmaze report-pointmaze omnisafe-env peer-omnisafe velocity-fidelity
 
 help:
 	@echo "make demo   - set up, then RCPO vs fixed penalties vs the exact optimum on the Mars rover -> results/demo/"
@@ -36,6 +36,8 @@ help:
 	@echo "make reproduce-mujoco [SUITE=lite|full] - the paper's robotics experiment (resumable) -> results/mujoco/"
 	@echo "make reproduce-highway - RCPO on DQN on both driving tasks (resumable) -> results/highway/"
 	@echo "make report-highway - rebuild results/highway/ from its committed runs (no training)"
+	@echo "make reproduce-pointmaze - RCPO, PID, fixed penalties and scripted routes on PointMaze-Hazard-v0 (resumable) -> results/pointmaze/"
+	@echo "make report-pointmaze - rebuild results/pointmaze/ from its committed runs (no training)"
 	@echo "make highway-fidelity - scripted drivers on highway-env and EnvPool side by side -> results/highway/"
 	@echo "make robots-fidelity  - the six v5 robots on gymnasium and EnvPool, fixed policies -> results/mujoco-envpool/"
 	@echo "make compare-ci - a small grid-world sweep compared with results/reference/ (part of make test)"
@@ -119,6 +121,15 @@ reproduce-highway: $(STAMP)
 
 report-highway: $(STAMP)
 	$(RCPO) report results/highway
+
+# Resumable like reproduce-highway: the finished run folders are committed under results/pointmaze/runs (no weights).
+reproduce-pointmaze: $(STAMP)
+	$(RCPO) sweep benchmark/suites/pointmaze.toml --workers $(WORKERS) --out results/pointmaze/runs
+	$(RCPO) report results/pointmaze/runs --suite benchmark/suites/pointmaze.toml --out results/pointmaze \
+		--title "PointMaze with a hazard (gymnasium-robotics): RCPO, PID-Lagrangian, fixed penalties, scripted routes"
+
+report-pointmaze: $(STAMP)
+	$(RCPO) report results/pointmaze
 
 # The scripted drivers on highway-env (v0) and EnvPool (v1), 500 seeded episodes each (about 40 min on one core).
 highway-fidelity: $(STAMP)

@@ -8,9 +8,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import tasks
-from tasks.registry import TaskError, TaskSpec
+from tasks.registry import TaskError, TaskSpec, reference_policies
 
 TASK_IDS = [spec.id for spec in tasks.list_tasks()]
+REFERENCE_TASKS = [spec.id for spec in tasks.list_tasks() if spec.reference_policies]
 
 
 def rollout(env, seed, steps=300):
@@ -85,6 +86,21 @@ def test_batched_view_steps_and_autoresets(task_id):
         ended += int((terminated | truncated).sum())
     assert ended >= 4, "every copy ends an episode within the time limit and is reset"
     venv.close()  # every batch can be closed (`make bench` closes what it opens)
+
+
+@pytest.mark.parametrize("task_id", REFERENCE_TASKS)
+def test_reference_policies_act_within_the_action_space(task_id):
+    policies = reference_policies(task_id)
+    assert policies, "a task that names reference policies has at least one"
+    env = tasks.make(task_id)
+    rng = np.random.default_rng(0)
+    for name, policy in policies.items():
+        obs, _ = env.reset(seed=0)
+        for _ in range(5):  # a few steps: highway-env's simulator runs at ~40 steps/s
+            action = policy(obs, rng)
+            assert env.action_space.contains(action), f"{name}: {action!r} not in {env.action_space}"
+            obs, *_ = env.step(action)
+    env.close()
 
 
 def test_unknown_id_names_closest():

@@ -38,5 +38,6 @@ register_task(
         learner_params=_learner,
         run_params=_run,
         description="PointMaze: reach the goal fast; fraction of steps in the hazard on the short route <= alpha",
+        reference_policies="tasks.pointmaze.scripted:POLICIES",  # the route-followers that calibrated alpha
     )
 )
