@@ -3,6 +3,7 @@ as mean [95% Student-t interval] over seeds, computed by hand here."""
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from benchmark.aggregate import SUMMARY_COLUMNS
 from benchmark.report import paper
@@ -97,3 +98,13 @@ def test_floors_by_hand():
     assert "| Walker2d | 3364.1 | 2,690 | 3000 [3000, 3000] | 3000 [3000, 3000] | 3 | no: fewer than 5 seeds |" in lines
     assert lines[-2] == "Met on 1 of 3 robots: Swimmer. By policy alone: stochastic 2 of 3, mean action 1 of 3."
     assert paper.floors(s[s["label"] == "rcpo"]) == []
+
+
+def test_a_robot_s_torque_task_is_either_version_but_one_per_table():
+    s = pd.DataFrame({"task": ["Hopper-Torque-v2", "Ant-Torque-v1", "Hopper-Velocity-v1"]})
+    assert paper._robot_task(s, "Hopper") == "Hopper-Torque-v2"
+    assert paper._robot_task(s, "Ant") == "Ant-Torque-v1"
+    assert paper._robot_task(s, "Swimmer") is None
+    both = pd.DataFrame({"task": ["Hopper-Torque-v1", "Hopper-Torque-v2"]})
+    with pytest.raises(ValueError, match="Hopper-Torque-v1, Hopper-Torque-v2"):
+        paper._robot_task(both, "Hopper")

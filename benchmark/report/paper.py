@@ -13,6 +13,8 @@ action. A cell is a comparison, not a test: the paper gives no intervals or seed
 
 from __future__ import annotations
 
+import re
+
 import pandas as pd
 
 from benchmark import stats
@@ -64,7 +66,20 @@ TABLE2: dict[str, dict[str, tuple[float, float]]] = {
     },
 }
 PAPER_LIMIT = 0.25
-TASK = "{robot}-Torque-v1"
+TASK = re.compile(r"(?P<robot>[A-Za-z0-9]+)-Torque-v\d+")  # v1 (gymnasium) or v2 (EnvPool): the same task
+
+
+def _robot_task(summary, robot: str) -> str | None:
+    """The one torque task of ``robot`` in ``summary`` (``<Robot>-Torque-v1`` or ``-v2``); None if it has none.
+
+    Raises:
+        ValueError: when ``summary`` holds two versions of the robot's torque task (one table is one protocol).
+    """
+    found = sorted({t for t in summary["task"] if (m := TASK.fullmatch(t)) and m["robot"] == robot})
+    if len(found) > 1:
+        raise ValueError(f"the result set holds {', '.join(found)}: one torque task per robot in one table")
+    return found[0] if found else None
+
 
 NOTE = (
     "The paper's numbers are online performance (during training) on gym v2 robots with a control cost in the "
@@ -114,13 +129,14 @@ def side_by_side(summary: pd.DataFrame) -> list[str]:
     lines: list[str] = []
     s, deterministic = _at_paper_limit(summary)
     for robot, rows in TABLE2.items():
-        t = s[s["task"] == TASK.format(robot=robot)]
+        task = _robot_task(s, robot)
+        t = s[s["task"] == task]
         if t.empty:
             continue
         header = ["method", "paper: torque %", "ours: torque %", "paper: reward", "ours: return", "seeds n"]
         if deterministic:
             header.insert(5, "ours: return, mean action")
-        lines += [f"### {robot} ({TASK.format(robot=robot)})", ""]
+        lines += [f"### {robot} ({task})", ""]
         lines += md_header(header)
         for label, paper_cells in _rows(rows, set(t["label"])):
             g = t[t["label"] == label]
@@ -163,7 +179,7 @@ def floors(summary: pd.DataFrame) -> list[str]:
     lines, met = md_header(header), []
     alone = {name: 0 for _, name in policies}  # robots (with ≥ 5 seeds) over the floor with this policy
     for robot, floor in FLOORS.items():
-        g = s[s["task"] == TASK.format(robot=robot)]
+        g = s[s["task"] == _robot_task(s, robot)]
         if g.empty:
             continue
         under = [name for column, name in policies if g[column].mean() < floor]
