@@ -195,15 +195,30 @@ class ConstraintTracker:
         if not np.isfinite(loss):
             raise NonFiniteError(f"non-finite loss {float(loss)} at {where}")
 
-    def end_period(self, env_steps: int, warmed_up: bool = True, **columns: float) -> float:
+    def end_period(
+        self, env_steps: int, warmed_up: bool = True, probe: dict[str, np.ndarray] | None = None, **columns: float
+    ) -> float:
         """Close an update period: Ĵ_C, λ's step (if it may move), the metrics row; return Ĵ_C (NaN if none).
 
-        The row ends with the means of what `record` collected in the period and then ``columns``, the learner's
-        own values (ε, ...).
+        ``probe``: complete episodes of the policy being optimised, run apart from the behaviour policy (DQN's
+        greedy probe, `baselines.dqn`), as arrays ``cost``, ``disc_cost`` and ``length`` per episode. When given,
+        Ĵ_C is theirs (the same definition: ``mean`` is their total cost over their total steps), so λ and the
+        centred offset follow the policy that is scored instead of its ε-greedy behaviour; the row's ``ep_*`` and
+        ``step_cost`` columns stay the behaviour's. The row ends with the means of what `record` collected in the
+        period and then ``columns``, the learner's own values (ε, ...).
         """
         f = self.finished
         n = len(f["return"])
-        estimate = constraint_estimate(self.kind, f["cost"], f["disc_cost"], f["length"], self.step_cost, self.steps)
+        if probe is not None:
+            lengths = np.asarray(probe["length"], dtype=np.float64)
+            total = float(np.sum(probe["cost"]))
+            estimate = constraint_estimate(
+                self.kind, probe["cost"], probe["disc_cost"], lengths, total, int(lengths.sum())
+            )
+        else:
+            estimate = constraint_estimate(
+                self.kind, f["cost"], f["disc_cost"], f["length"], self.step_cost, self.steps
+            )
         if warmed_up and np.isfinite(estimate):
             self.multiplier.update(estimate)
         if np.isfinite(estimate):  # J̄ follows the policy from the start, warm-up or not

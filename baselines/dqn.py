@@ -34,6 +34,15 @@ episodes, unconstrained DQN in 83%, while the same network with λ frozen at 30 
 `results/highway-tune/runs`, their numbers in `tasks/hyperparams.toml`.)
 The final greedy policy acts at the final λ, saved with the network.
 
+**Whose Ĵ_C moves λ.** By default, the training episodes' (the ε-greedy behaviour policy's). But the policy that is
+optimised and scored is the greedy one, and ε-greedy exploration adds violations of its own that no λ removes: on
+Highway-Collision (ε = 0.05, 30 decisions per episode) the training crash rate stayed at 0.08-0.16 over 150k steps,
+above RCPO's target 0.05, while the greedy policy's was 0.015-0.035 at the end, so λ rose linearly to 21-25 and never
+settled (`results/highway-settle`). With ``probe_episodes = n`` each period ends with n greedy episodes on env copies
+of their own, and their Ĵ_C, the greedy policy's, is the one the tracker moves λ with (and centres the penalty at).
+They are the Monte-Carlo estimate of RCPO's Algorithm 1 for the policy being learnt; their transitions are not
+trained on, so the learner's data and schedules are those of the run without a probe.
+
 With a frozen multiplier (``fixed``, ``unconstrained``) this is exactly the same loop.
 """
 
@@ -43,6 +52,7 @@ import dataclasses
 import itertools
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -82,6 +92,10 @@ class DQNConfig:
         max_grad_norm: gradient-norm clip.
         period: vector steps per multiplier update and per metrics row.
         split_q: learn the reward and the cost in two heads, acting on ``Q_R − λ·Q_C`` (module docstring).
+        probe_episodes: if > 0, at the end of every period after the ε decay, this many greedy episodes on env
+            copies of their own (the run's ``probe-env`` streams) give the Ĵ_C that moves λ, instead of the
+            ε-greedy training episodes (module docstring). Their transitions are not trained on; their env steps
+            are counted in the metrics column ``probe_env_steps``.
     """
 
     num_envs: int = 8
@@ -101,6 +115,11 @@ class DQNConfig:
     max_grad_norm: float = 10.0
     period: int = 100
     split_q: bool = False
+    probe_episodes: int = 0
+
+    # Fields added after runs were committed, at the value that leaves a run as it was: left out of the config hash
+    # there (`benchmark.config.RunConfig.semantic`), so those runs keep their hashes.
+    HASH_OMITTED_DEFAULTS: ClassVar[dict[str, Any]] = {"probe_episodes": 0}
 
     def __post_init__(self):
         """Refuse a bad value, naming it (`baselines.learner.check_fields`)."""
@@ -108,6 +127,8 @@ class DQNConfig:
         check_fields(
             self, positive=positive, fractions=("gamma",), probabilities=("eps_start", "eps_end", "eps_fraction")
         )
+        if self.probe_episodes < 0:
+            raise ValueError(f"probe_episodes={self.probe_episodes} must be >= 0")
 
 
 class QNetwork(nn.Module):
@@ -239,8 +260,12 @@ def train_dqn(
     log: Callable[[dict], None],
     shape: PenaltyShape | None = None,
     seed_scheme: int = SEED_SCHEME,
+    make_probe_env: Callable[[int], Any] | None = None,
 ) -> QNetwork:
     """Train on a batched task (`tasks.make_vec`) with discrete actions for ``steps`` env steps; return Q.
+
+    ``make_probe_env(n)`` builds the batched env of the greedy probe (``n`` copies on the run's ``probe-env``
+    streams); it is needed when ``cfg.probe_episodes > 0``.
 
     ``shape`` is the penalty's shape (`baselines.multipliers.PenaltyShape`; default: the paper's ``r − λ·c``). The
     buffer holds raw rewards and costs, so every target is priced with the tracker's current coefficient and offset.
@@ -267,6 +292,8 @@ def train_dqn(
     decay_steps = max(1, int(cfg.eps_fraction * n_vector_steps))
 
     track = ConstraintTracker(constraint, multiplier, n_envs, cfg.gamma, log, shape, ("td_loss", "q_mean"))
+    probe_env = make_probe_env(cfg.probe_episodes) if cfg.probe_episodes else None
+    probe_steps = 0
     gradient_steps = 0
     if cfg.split_q:  # the heads are combined at the current λ (acting); it changes only at the end of a period
         q.penalty.fill_(track.coefficient)
@@ -335,10 +362,49 @@ def train_dqn(
 
         # MULTIPLIER UPDATE (slow timescale) from the period's Ĵ_C; λ waits for the ε decay (module docstring).
         if step % cfg.period == 0 or step == n_vector_steps:
-            track.end_period(step * n_envs, warmed_up=step > decay_steps, epsilon=epsilon)
+            warmed_up = step > decay_steps
+            probe, probe_columns = None, {}
+            if probe_env is not None:
+                if warmed_up:
+                    probe = greedy_episodes(probe_env, q, cfg.gamma)
+                    probe_steps += int(probe["steps"])
+                probe_columns = {
+                    "probe_return": float(np.mean(probe["return"])) if probe else float("nan"),
+                    "probe_env_steps": probe_steps,
+                }
+            track.end_period(step * n_envs, warmed_up=warmed_up, probe=probe, epsilon=epsilon, **probe_columns)
             if cfg.split_q:
                 q.penalty.fill_(track.coefficient)
+    if probe_env is not None and hasattr(probe_env, "close"):
+        probe_env.close()
     return q
+
+
+def greedy_episodes(env, q: QNetwork, gamma: float) -> dict[str, Any]:
+    """One greedy episode on every copy of the batched ``env`` (each copy's first episode from a fresh reset).
+
+    Returns per-episode arrays ``return``, ``cost``, ``disc_cost`` (Σ_t γ^t c_t) and ``length``, and ``steps``, the
+    env steps taken (copies that finish early keep stepping until the last one finishes; those steps are counted,
+    their episodes are not).
+    """
+    obs = env.reset()
+    n = len(obs)
+    ret, cost, disc, length = (np.zeros(n) for _ in range(4))
+    running = np.ones(n, dtype=bool)
+    discount = np.ones(n)
+    steps = 0
+    while running.any():
+        with torch.no_grad():
+            actions = q(torch.as_tensor(obs)).argmax(-1).numpy()
+        obs, reward, c, terminated, truncated, _ = env.step(actions)
+        steps += n
+        ret += np.where(running, reward, 0.0)
+        cost += np.where(running, c, 0.0)
+        disc += np.where(running, discount * c, 0.0)
+        length += running
+        discount *= gamma
+        running &= ~(terminated | truncated)
+    return {"return": ret, "cost": cost, "disc_cost": disc, "length": length, "steps": steps}
 
 
 class GreedyPolicy(Policy):
@@ -383,7 +449,12 @@ class DQN(Learner):
 
     def train(self, run: TrainingRun) -> GreedyPolicy:
         """`train_dqn` on the run's env."""
-        q = train_dqn(run.make_env(self.config.num_envs), run.multiplier, self.config, **run.loop_args())
+
+        def make_probe_env(n: int):
+            return run.make_env(n, purpose="probe-env")
+
+        env = run.make_env(self.config.num_envs)
+        q = train_dqn(env, run.multiplier, self.config, **run.loop_args(), make_probe_env=make_probe_env)
         return GreedyPolicy(q)
 
     def load(self, directory: Path, task: str) -> GreedyPolicy:

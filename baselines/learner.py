@@ -102,11 +102,11 @@ class TrainingRun:
     penalty: str = "step"
     seed_scheme: int = SEED_SCHEME
 
-    def make_env(self, n_envs: int):
-        """The task's batched env (`tasks.make_vec`) with ``n_envs`` copies on the run's ``train-env`` streams."""
+    def make_env(self, n_envs: int, purpose: str = "train-env"):
+        """The task's batched env (`tasks.make_vec`) with ``n_envs`` copies on the run's ``purpose`` streams."""
         import tasks
 
-        return tasks.make_vec(self.task, n_envs, seed=self.seed, purpose="train-env", scheme=self.seed_scheme)
+        return tasks.make_vec(self.task, n_envs, seed=self.seed, purpose=purpose, scheme=self.seed_scheme)
 
     def loop_args(self) -> dict[str, Any]:
         """The keyword arguments the training loops share: budget, seed tree, constraint kind, logger, penalty shape."""

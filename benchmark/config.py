@@ -109,6 +109,11 @@ class RunConfig:
         d = dataclasses.asdict(self)
         del d["variant"]  # a name for tables and paths, not an input of the run
         d["learner_params"] = dict(sorted(d["learner_params"].items()))
+        if self.learner:  # fields added to a learner later, at the value of the runs made before them
+            omitted = getattr(registry.learner(self.learner).Config, "HASH_OMITTED_DEFAULTS", {})
+            for key, value in omitted.items():
+                if d["learner_params"].get(key, value) == value:
+                    d["learner_params"].pop(key, None)
         algorithm = registry.algorithm(self.algo)
         if not algorithm.trains:  # nothing is trained: only the task, the seed and the evaluation matter
             d.update(learner=None, learner_params={}, steps=None, penalty_shape=None)

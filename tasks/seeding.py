@@ -34,6 +34,7 @@ PURPOSES = (
     "torch",  # torch's global generator in training: network initialisation and sampled actions
     "learner",  # the learner's own numpy generator (DQN's exploration and replay sampling)
     "eval-policy",  # the sampled actions of the final policy in evaluation
+    "probe-env",  # the env copies of DQN's greedy probe episodes in training (`baselines.dqn`, probe_episodes)
 )
 _LEGACY_EVAL_OFFSET = 1_000_003  # scheme 1's evaluation streams
 

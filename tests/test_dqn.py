@@ -211,3 +211,85 @@ def test_a_split_q_run_acts_at_its_final_multiplier(tmp_path):
     final = pd.read_csv(next(tmp_path.rglob("metrics.csv")))["multiplier"].iloc[-1]
     policy = load_trained(next(tmp_path.rglob("manifest.json")).parent)
     assert final > 0 and policy.q.penalty.item() == pytest.approx(final)
+
+
+class _Constant(torch.nn.Module):
+    """A stand-in Q-network whose greedy action is always ``action``."""
+
+    def __init__(self, action: int):
+        super().__init__()
+        self.action = action
+
+    def forward(self, obs):
+        q = torch.zeros(len(obs), 2)
+        q[:, self.action] = 1.0
+        return q
+
+
+def test_greedy_episodes_by_hand():
+    # Greedy action 1 costs 1 per step. Copy 0 terminates after 3 steps, copy 1 is truncated after 5; copy 0 keeps
+    # stepping (into its next episode) until copy 1 ends: 5 vector steps of 2 copies, copy 0's extra steps ignored.
+    out = dqn.greedy_episodes(counter_vec(), _Constant(1), gamma=0.5)
+    assert list(out["length"]) == [3, 5] and list(out["return"]) == [3.0, 5.0] and list(out["cost"]) == [3.0, 5.0]
+    assert out["disc_cost"] == pytest.approx([1 + 0.5 + 0.25, 1 + 0.5 + 0.25 + 0.125 + 0.0625])
+    assert out["steps"] == 10
+
+
+class _Steady(gymnasium.Env):
+    """Reward 2 and cost 0.3 on every step, whatever the action; truncated after 4 steps."""
+
+    observation_space = spaces.Box(0.0, 100.0, (1,), np.float32)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.array([0.0], dtype=np.float32), {}
+
+    def step(self, action):
+        return np.array([1.0], dtype=np.float32), 2.0, False, False, {"cost": 0.3}
+
+
+def test_the_probe_moves_the_multiplier_with_the_greedy_policy_s_constraint():
+    # Training on the counter (cost = the action, ε = 1: random), probing on _Steady (cost 0.3 per step): once ε's
+    # decay is over, Ĵ_C is the probe's 0.3 exactly and λ rises by η (0.3 − α) = 1 × 0.2 per period; before it, λ
+    # waits and the probe does not run. The behaviour's own estimate, a multiple of 1/4, is never 0.3.
+    cfg = DQNConfig(num_envs=2, learning_starts=4, batch_size=4, period=2, eps_fraction=0.5, eps_end=1.0)
+    cfg.probe_episodes = 2
+    rows, built = [], []
+
+    def make_probe_env(n):
+        built.append(n)
+        steady = lambda: gymnasium.wrappers.TimeLimit(_Steady(), max_episode_steps=4)  # noqa: E731
+        return GymVecAdapter([steady] * n, seeds=list(range(n)))
+
+    multiplier = RCPOMultiplier(limit=0.1, learning_rate=1.0)
+    train_dqn(
+        counter_vec(),
+        multiplier,
+        cfg,
+        steps=40,
+        seed=0,
+        constraint="mean",
+        log=rows.append,
+        make_probe_env=make_probe_env,
+    )
+    assert built == [2]
+    cold = [r for r in rows if r["env_steps"] <= 20]  # ε decays over the first 10 vector steps (20 env steps)
+    warm = [r for r in rows if r["env_steps"] > 20]
+    assert cold and warm
+    assert all(np.isnan(r["probe_return"]) and r["probe_env_steps"] == 0 and r["multiplier"] == 0 for r in cold)
+    assert [r["constraint_estimate"] for r in warm] == pytest.approx([0.3] * len(warm))
+    assert [r["multiplier"] for r in warm] == pytest.approx([0.2 * (i + 1) for i in range(len(warm))])
+    assert all(r["probe_return"] == 8.0 for r in warm)
+    assert [r["probe_env_steps"] for r in warm] == [8 * (i + 1) for i in range(len(warm))]
+
+
+def test_the_probe_is_off_by_default_and_out_of_the_hash_then():
+    from benchmark.config import resolve
+
+    off = resolve("GridWorld-MarsRover-v0", "rcpo", {"learner": "dqn"})
+    assert "probe_episodes" not in off.semantic()["learner_params"]
+    on = resolve("GridWorld-MarsRover-v0", "rcpo", {"learner": "dqn", "probe_episodes": 20})
+    assert on.semantic()["learner_params"]["probe_episodes"] == 20 and on.config_hash != off.config_hash
+    with pytest.raises(Exception, match="probe_episodes=-1 must be >= 0"):
+        resolve("GridWorld-MarsRover-v0", "rcpo", {"learner": "dqn", "probe_episodes": -1})
