@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from baselines.atomic import atomic_path
+from baselines.atomic import write_atomic
 from baselines.constraints import ConstraintTracker
 from baselines.learner import MODEL_FILE, Learner, Policy, TrainingRun
 from baselines.ppo_config import PPOConfig, scale_actions
@@ -98,9 +98,15 @@ class PPOPolicy(Policy):
         return scale_actions(actions, self.low, self.high) if self.cfg.action_scaling else actions
 
     def save(self, directory: Path) -> None:
-        """rsl-rl's checkpoint (actor, critic, optimizer)."""
-        with atomic_path(directory / MODEL_FILE) as tmp:
-            self.runner.save(str(tmp))
+        """The actor alone, in rsl-rl's checkpoint layout: no critic, no optimizer state.
+
+        The actor's state dict holds all that acting needs: the MLP, the Gaussian's log σ and the observation
+        normaliser's running statistics. ``infos`` is there so that rsl-rl's own
+        ``OnPolicyRunner.load(path, load_cfg={"actor": True})`` reads the file too. Written through a file object,
+        so the archive inside is named ``archive`` and the bytes do not depend on the temporary file's name.
+        """
+        state = {"actor_state_dict": self.actor.state_dict(), "infos": None}
+        write_atomic(directory / MODEL_FILE, lambda f: torch.save(state, f))
 
 
 class PPO(Learner):
@@ -136,7 +142,11 @@ class PPO(Learner):
         return PPOPolicy(runner, cfg, vec.env.single_action_space)
 
     def load(self, directory: Path, task: str) -> PPOPolicy:
-        """The saved actor (with its observation normaliser), in a one-copy runner of the task."""
+        """The saved actor (with its observation normaliser), in a one-copy runner of the task.
+
+        Reads the actor-only file `PPOPolicy.save` writes and rsl-rl's full checkpoints (actor, critic, optimizer)
+        of earlier runs alike, as plain tensors (``weights_only``: a committed file cannot run code when loaded).
+        """
         import tasks
         from baselines.rsl_ppo import RslVecEnv, make_runner
 
@@ -144,5 +154,6 @@ class PPO(Learner):
         vec = tasks.make_vec(task, 1, seed=0)
         env = RslVecEnv(vec, tasks.get_spec(task).max_episode_steps, action_scaling=cfg.action_scaling)
         runner = make_runner(env, cfg)
-        runner.load(str(Path(directory) / MODEL_FILE), load_cfg={"actor": True}, map_location="cpu")
+        state = torch.load(Path(directory) / MODEL_FILE, weights_only=True, map_location="cpu")
+        runner.alg.load(state, load_cfg={"actor": True}, strict=True)
         return PPOPolicy(runner, cfg, vec.env.single_action_space)

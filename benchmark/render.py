@@ -187,7 +187,7 @@ def load_run(directory: Path):
         return cfg, manifest, algorithm.untrained_policy(cfg)
     if not (directory / "model.pt").exists():
         raise RenderError(
-            f"{directory}: no model.pt (committed run folders leave weights out); re-make the run with "
+            f"{directory}: no model.pt (the run's weights were not kept); re-make the run with "
             "rcpo-bench verify RUN_DIR --out DIR, or rcpo-bench run, and render that folder"
         )
     return cfg, manifest, load_trained(directory)

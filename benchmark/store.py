@@ -119,8 +119,9 @@ def read_manifest(directory: Path) -> dict[str, Any] | None:
     return manifest
 
 
-# Files a run folder may lack and still be complete: the trained weights, which committed results leave out
-# (`.gitignore`), so that a fresh clone resumes a sweep from the committed folders without redoing them.
+# Files a run folder may lack and still be complete: the trained weights, which result sets committed before
+# weights were kept leave out, so that a clone resumes a sweep from those folders without redoing them. Where the
+# weights are there, they are checked against the manifest's record like every other file (`check_files`).
 WEIGHT_FILES = frozenset({"model.pt"})
 # TensorBoard event files (`benchmark.logs`): named by TensorBoard (time, host, process), a view of metrics.csv.
 EVENT_PREFIX = "events.out.tfevents."
@@ -149,29 +150,38 @@ def check_files(directory: Path, manifest: dict[str, Any]) -> None:
     """Check that the files a complete manifest lists are there, with their recorded size and SHA-256.
 
     A manifest written before files were recorded is checked for the presence of `LEGACY_FILES` only. Weights and
-    TensorBoard event files (`optional_file`) may be missing, as in committed run folders; if present they must match.
+    TensorBoard event files (`optional_file`) may be missing, as in run folders committed without them; if present
+    they must match.
 
     Raises:
         DamagedRun: naming the first file that is missing, unreadable or changed.
     """
-    directory = Path(directory)
     records = manifest.get("files")
     if not isinstance(records, dict):
         records = {name: None for name in LEGACY_FILES}
     for name, record in records.items():
-        path = directory / name
-        try:
-            size = path.stat().st_size
-            if record is not None and size != record.get("bytes"):
-                raise DamagedRun(f"{path}: {size} bytes, the manifest records {record.get('bytes')}")
-            if record is not None and sha256(path) != record.get("sha256"):
-                raise DamagedRun(f"{path}: its SHA-256 differs from the one the manifest records (the file changed)")
-        except FileNotFoundError:
-            if optional_file(name):  # committed run folders leave weights and logs out: the results are all there
-                continue
-            raise DamagedRun(f"{path}: missing (the manifest says the run is complete)") from None
-        except OSError as e:
-            raise DamagedRun(f"{path}: unreadable ({e.strerror})") from None
+        check_file(directory, name, record)
+
+
+def check_file(directory: Path, name: str, record: dict[str, Any] | None) -> None:
+    """Check one file of a complete run against its record in the manifest (`file_records`; None: presence only).
+
+    Raises:
+        DamagedRun: if the file is missing (and not `optional_file`), unreadable, or of another size or SHA-256.
+    """
+    path = Path(directory) / name
+    try:
+        size = path.stat().st_size
+        if record is not None and size != record.get("bytes"):
+            raise DamagedRun(f"{path}: {size} bytes, the manifest records {record.get('bytes')}")
+        if record is not None and sha256(path) != record.get("sha256"):
+            raise DamagedRun(f"{path}: its SHA-256 differs from the one the manifest records (the file changed)")
+    except FileNotFoundError:
+        if optional_file(name):  # run folders committed without weights or logs: the results are all there
+            return
+        raise DamagedRun(f"{path}: missing (the manifest says the run is complete)") from None
+    except OSError as e:
+        raise DamagedRun(f"{path}: unreadable ({e.strerror})") from None
 
 
 # What readers of a complete run take from its manifest (`run_identity` and the runner's closing fields).

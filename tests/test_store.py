@@ -160,15 +160,28 @@ def test_sweep_names_damaged_runs_and_runs_them_again(runs, tmp_path):
     assert [inspect_run(d).status for d in dirs] == ["complete"] * 3 + ["failed", "complete"]
 
 
-def test_a_committed_run_folder_without_weights_is_complete(runs, tmp_path):
-    """Committed results leave model.pt out (.gitignore): a fresh clone must resume without redoing the run."""
+def test_a_committed_run_folder_is_complete_with_or_without_its_weights(runs, tmp_path):
+    """Result sets committed before weights were kept lack model.pt: a clone must resume without redoing them."""
     shutil.copytree(runs, tmp_path, dirs_exist_ok=True)
     cfgs = load_suite(tmp_path / "suite.toml").runs
+    assert inspect_run(run_dir(tmp_path / "runs", cfgs[0])).status == "complete", "with its weights"
     (run_dir(tmp_path / "runs", cfgs[2]) / "model.pt").unlink()
-    assert inspect_run(run_dir(tmp_path / "runs", cfgs[2])).status == "complete"
+    assert inspect_run(run_dir(tmp_path / "runs", cfgs[2])).status == "complete", "without them"
     (run_dir(tmp_path / "runs", cfgs[1]) / "model.pt").write_bytes(b"other weights")
-    assert inspect_run(run_dir(tmp_path / "runs", cfgs[1])).status == "damaged", "present weights must match"
-    assert "results/**/model.pt" in (ROOT / ".gitignore").read_text()
+    damaged = inspect_run(run_dir(tmp_path / "runs", cfgs[1]))
+    assert damaged.status == "damaged" and "model.pt: 13 bytes" in damaged.problem, "present weights must match"
+
+
+def test_git_keeps_the_weights_of_committed_runs_but_not_their_claim_files():
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("needs git and the repository's work tree")
+    folder = "results/mujoco/Hopper-Torque-v1/rcpo/0123456789-s0"
+
+    def ignored(name: str) -> bool:
+        return subprocess.run(["git", "check-ignore", "-q", f"{folder}/{name}"], cwd=ROOT).returncode == 0
+
+    assert not ignored("model.pt") and not ignored("eval.csv")
+    assert ignored(".lock") and ignored("render.mp4") and ignored("events.out.tfevents.1.host.1.0")
 
 
 def test_report_names_damaged_failed_and_missing_runs_and_goes_on(runs, tmp_path):

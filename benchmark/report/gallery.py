@@ -4,8 +4,8 @@ Per (task, limit) table of the summary: one evaluation episode (`benchmark.rende
 the median seed of RCPO (``rcpo``), of the best feasible fixed penalty (the ✓ ``fixed-*`` row with the highest mean
 return, `benchmark.methods.method_rows`) and of ``unconstrained``. The median seed is the one whose score (the
 table's return column) is the median over the method's seeds, the lower of the two middle ones for an even count.
-Shorter episodes hold their last frame while the others go on. A chosen run whose folder has no weights (committed
-folders leave them out) is named in one line and skipped.
+Shorter episodes hold their last frame while the others go on. A chosen run whose folder has no weights (result
+sets committed before weights were kept) is named in one line and skipped.
 
 The GIFs go to ``gallery/`` beside ``REPORT.md`` with an index, ``gallery/gallery.json``, from which the report's
 Gallery section is written (also when the report is rebuilt from its tables without ``--gallery``).
