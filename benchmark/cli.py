@@ -1,4 +1,4 @@
-"""``rcpo-bench``: list tasks, run, sweep and verify training runs, report and compare results, solve tabular tasks.
+"""``rcpo-bench``: list tasks, run, sweep, verify and re-score runs, report and compare results, solve tabular tasks.
 
 Errors are one line on stderr; exit code 2 for bad input, 1 for a failed run (or a failed comparison).
 """
@@ -367,6 +367,36 @@ def cmd_verify(args) -> int:
     return 0
 
 
+def cmd_evaluate(args) -> int:
+    """Re-score a run from its weights without training; print ``identical`` or the first differing line (exit 1)."""
+    import tempfile
+
+    from benchmark.evaluate import EVAL_FILE, NotEvaluable
+    from benchmark.store import StoreError, check_output_folder
+
+    if args.out is not None:
+        if args.out.resolve() == (args.run / EVAL_FILE).resolve():
+            return _fail(f"--out {args.out}: that is the run's own {EVAL_FILE}, the file to compare with; give another")
+        try:
+            check_output_folder(args.out.parent, "--out")
+        except StoreError as e:
+            return _fail(str(e))
+    import torch
+
+    from benchmark.evaluate import rescore
+
+    torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory(prefix="rcpo-evaluate-") as scratch:
+        try:
+            outcome = rescore(args.run, args.out or Path(scratch) / EVAL_FILE)
+        except NotEvaluable as e:
+            return _fail(str(e))
+    print("identical" if outcome.identical else outcome.difference)
+    for note in outcome.notes:
+        print(f"rcpo-bench: note: {note}", file=sys.stderr)
+    return 0 if outcome.identical else RUN_FAILED
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``rcpo-bench``."""
     from benchmark.logs import LOGGERS  # light: the log writers are imported only when a run opens one
@@ -424,6 +454,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--out", type=Path, help="where to re-make it (default: a new temporary folder)")
     v.add_argument("--record", type=Path, help="append the outcome to this CSV (e.g. results/mujoco/verified.csv)")
     v.set_defaults(fn=cmd_verify)
+    e = sub.add_parser("evaluate", help="re-score a run from its weights, without training; exit 1 if eval.csv differs")
+    e.add_argument("run", type=Path, help="a complete run folder with its weights (model.pt)")
+    e.add_argument("--out", type=Path, help="also keep the re-scored eval.csv as this file (default: compare only)")
+    e.set_defaults(fn=cmd_evaluate)
     o = sub.add_parser("oracle", help="exact CMDP solution of a tabular task")
     o.add_argument("task")
     o.add_argument("--limit", type=float)

@@ -104,6 +104,33 @@ def evaluate_episodes(task: str, act: Callable[[np.ndarray], np.ndarray], cfg: R
     return [{**{k: float(ep[v][i]) for k, v in keys.items()}, "length": int(ep["length"][i])} for i in range(n)]
 
 
+def write_evaluation(path: Path, cfg: RunConfig, policy: Policy, gamma: float, env_steps: int):
+    """Evaluate a final policy in each of its modes and write the episodes to ``path`` (a run's ``eval.csv``).
+
+    The one evaluation of a run, used by the runner after training and by `benchmark.evaluate` on saved weights:
+    the policy's sampling stream is seeded once from the run's ``eval-policy`` stream, then each mode plays
+    `evaluate_episodes` in the order of ``policy.modes``. Rows are written as they come; on an error the rows
+    written so far stay readable in ``path``.
+
+    Returns:
+        The episodes of each mode (`evaluate_episodes`), by mode.
+    """
+    evals = CsvLog(path, list(EVAL_COLUMNS))
+    evaluations: dict[str, list[dict[str, Any]]] = {}
+    try:
+        policy.seed(stream_seed(cfg.seed, "eval-policy", cfg.seed_scheme))
+        for name in policy.modes:
+            episodes = evaluate_episodes(cfg.task, lambda obs, name=name: policy.act(obs, name), cfg, gamma)
+            for i, ep in enumerate(episodes):
+                evals.write(
+                    {"env_steps": env_steps, "episode": i, **{k: ep[k] for k in EVAL_COLUMNS[2:5]}, "policy": name}
+                )
+            evaluations[name] = episodes
+    finally:
+        evals.close()
+    return evaluations
+
+
 def _train(cfg: RunConfig, spec, multiplier, log) -> tuple[Policy, float]:
     """Train with the run's learner plug-in (or build the untrained policy); return it and the learner's γ."""
     learner = registry.make_learner(cfg.learner, cfg.learner_params)
@@ -212,7 +239,6 @@ def run_claimed(cfg: RunConfig, directory: Path, progress=sys.stderr, logs: tupl
     write_json_atomic(directory / "manifest.json", manifest)
     start = time.perf_counter()
     metrics = CsvLog(directory / "metrics.csv", list(METRIC_COLUMNS))
-    evals = None
     loggers = []
     try:
         loggers = open_logs(logs, directory)
@@ -237,14 +263,8 @@ def run_claimed(cfg: RunConfig, directory: Path, progress=sys.stderr, logs: tupl
         # EVALUATION: Monte-Carlo episodes of the final policy (stochastic, and with the mean action where the
         # learner has one), and its exact value on tabular tasks.
         summary: dict[str, Any] = {"final_multiplier": multiplier.value}
-        evals = CsvLog(directory / "eval.csv", list(EVAL_COLUMNS))
-        policy.seed(stream_seed(cfg.seed, "eval-policy", cfg.seed_scheme))
-        for name in policy.modes:
-            episodes = evaluate_episodes(cfg.task, lambda obs, name=name: policy.act(obs, name), cfg, gamma)
-            for i, ep in enumerate(episodes):
-                evals.write(
-                    {"env_steps": env_steps, "episode": i, **{k: ep[k] for k in EVAL_COLUMNS[2:5]}, "policy": name}
-                )
+        evaluations = write_evaluation(directory / "eval.csv", cfg, policy, gamma, env_steps)
+        for name, episodes in evaluations.items():
             if not episodes:
                 continue
             cost, disc, length = ([e[k] for e in episodes] for k in ("cost", "discounted_cost", "length"))
@@ -254,7 +274,6 @@ def run_claimed(cfg: RunConfig, directory: Path, progress=sys.stderr, logs: tupl
                 spec.constraint, cost, disc, length, float(np.sum(cost)), int(np.sum(length))
             )
             summary["eval_episodes"] = len(episodes)
-        evals.close()
         policy.save(directory)
         probabilities = policy.action_probabilities() if tasks.is_tabular(cfg.task) else None
         if probabilities is not None:
@@ -263,9 +282,8 @@ def run_claimed(cfg: RunConfig, directory: Path, progress=sys.stderr, logs: tupl
         outputs = sorted([p.name for p in directory.iterdir() if p.name in OUTPUT_FILES] + event_files(directory))
         manifest.update(env_steps=env_steps, summary=summary, files=file_records(directory, outputs))
     except BaseException as e:
-        for csv_log in (metrics, evals, *loggers):  # what was logged up to the error stays readable
-            if csv_log is not None:
-                csv_log.close()
+        for csv_log in (metrics, *loggers):  # what was logged up to the error stays readable
+            csv_log.close()
         manifest.update(
             status="failed",
             error=f"{type(e).__name__}: {e}",
