@@ -336,6 +336,21 @@ def test_tuning_runs_are_held_out():
         assert not tuned & hashes, "a committed MuJoCo result shares a config hash with a tuning run"
 
 
+def test_every_tuning_suite_is_held_out_from_every_reported_suite():
+    """No tuning run (a suite named ``*-tune*`` or ``*-settle*``: seeds 100+) shares a config hash or a (task, seed)
+    with a run of a reported suite; distinct seeds are distinct seed trees (`tasks.seeding`), so no stream either."""
+    tuning = [p for p in SUITES if "-tune" in p.stem or "-settle" in p.stem]
+    reported = [p for p in SUITES if p not in tuning and p.stem not in ("compare-ci", "gridworld-smoke")]
+    assert {"mujoco-tune-centered", "highway-settle"} <= {p.stem for p in tuning}
+    tune = [c for p in tuning for c in load_suite(p).runs]
+    assert min(c.seed for c in tune) >= 100
+    hashes, pairs = {c.config_hash for c in tune}, {(c.task, c.seed) for c in tune}
+    for path in reported:
+        runs = load_suite(path).runs
+        assert not hashes & {c.config_hash for c in runs}, path.stem
+        assert not pairs & {(c.task, c.seed) for c in runs}, path.stem
+
+
 def test_robot_tuning_record_is_the_tuning_robot_and_the_diagnostics_are_held_out():
     """The committed robot tuning runs are Hopper's only (the issue: tuning on one robot); the diagnostics on other
     robots sit in their own folder; neither shares a config hash or a (task, seed) with a reported run."""
