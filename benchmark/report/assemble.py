@@ -78,8 +78,16 @@ def protocol(result: ResultSet) -> list[str]:
             "suite's runs: those results are in-sample"
         )
         # Records written before the per-algorithm counts were kept leave them out: their reports stay as they were.
-        budget = ", ".join(f"{algo} {n}" for algo, n in t.get("algorithms", {}).items())
-        budget = f"; runs per algorithm: {budget}" if budget else ""
+        if t.get("methods"):
+            budget = ", ".join(
+                f"{algo} {v['runs']} ({v['tasks']} task{'s' if v['tasks'] > 1 else ''}, "
+                f"seed{'s' if len(v['seeds']) > 1 else ''} {_span(v['seeds'])})"
+                for algo, v in t["methods"].items()
+            )
+            budget = f"; runs per method (tasks, seeds): {budget}"
+        else:
+            budget = ", ".join(f"{algo} {n}" for algo, n in t.get("algorithms", {}).items())
+            budget = f"; runs per algorithm: {budget}" if budget else ""
         lines.append(f"- {heads[kind]}, `{t['folder']}`, {t['runs']} runs): {per_task}{budget}; {shared}.")
     if p.get("runs"):
         # Older provenance records have no CPU capabilities: a committed report rebuilt from them stays as it was.

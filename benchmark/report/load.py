@@ -152,7 +152,8 @@ def tuning_record(folder: str, runs) -> dict:
     """What a suite's tuning runs (complete run folders under ``folder``, relative to the repository) cover.
 
     Per task, the number of runs and their seeds; per algorithm (``rcpo``, ``fixed``, ...), the number of runs (the
-    tuning budget each method got); and how many of them share a config hash, or a (task, seed), with
+    tuning budget each method got: ``algorithms``) and, in ``methods``, also how many tasks and which seeds they
+    covered; and how many of them share a config hash, or a (task, seed), with
     the suite's ``runs`` (both should be 0: tuning on seeds that are never reported).
 
     Raises:
@@ -166,11 +167,16 @@ def tuning_record(folder: str, runs) -> dict:
         raise FileNotFoundError(f"tuning folder {folder} ({path}) holds no complete run")
     tasks: dict[str, dict] = {}
     algorithms: dict[str, int] = {}
+    methods: dict[str, dict] = {}
     for m in manifests:
         t = tasks.setdefault(m["task"], {"runs": 0, "seeds": set()})
         t["runs"] += 1
         t["seeds"].add(int(m["seed"]))
         algorithms[m["algo"]] = algorithms.get(m["algo"], 0) + 1
+        method = methods.setdefault(m["algo"], {"runs": 0, "tasks": set(), "seeds": set()})
+        method["runs"] += 1
+        method["tasks"].add(m["task"])
+        method["seeds"].add(int(m["seed"]))
     reported_hashes = {cfg.config_hash for cfg in runs}
     reported_seeds = {(cfg.task, cfg.seed) for cfg in runs}
     return {
@@ -178,6 +184,10 @@ def tuning_record(folder: str, runs) -> dict:
         "runs": len(manifests),
         "tasks": {k: {"runs": v["runs"], "seeds": sorted(v["seeds"])} for k, v in sorted(tasks.items())},
         "algorithms": dict(sorted(algorithms.items())),
+        "methods": {
+            k: {"runs": v["runs"], "tasks": len(v["tasks"]), "seeds": sorted(v["seeds"])}
+            for k, v in sorted(methods.items())
+        },
         "shared_hashes": sum(m["config_hash"] in reported_hashes for m in manifests),
         "shared_seeds": sum((m["task"], int(m["seed"])) in reported_seeds for m in manifests),
     }
