@@ -25,7 +25,7 @@ RCPO := $(PY) -m benchmark
 PYTEST = $(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal
 CI_RUNS := .cache/compare-ci
 
-.PHONY: help setup demo test test-fast test-cluster lint format clean compare-ci reference readme reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco bench bench-baseline highway-fidelity robots-fidelity reproduce-highway report-highway reproduce-pointmaze report-pointmaze omnisafe-env peer-omnisafe velocity-fidelity
+.PHONY: help setup demo test test-fast test-cluster lint format clean compare-ci reference readme reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco bench bench-baseline highway-fidelity robots-fidelity reproduce-highway report-highway reproduce-pointmaze report-pointmaze report-settle omnisafe-env peer-omnisafe velocity-fidelity
 
 help:
 	@echo "make demo   - set up, then RCPO vs fixed penalties vs the exact optimum on the Mars rover -> results/demo/"
@@ -38,6 +38,7 @@ help:
 	@echo "make report-highway - rebuild results/highway/ from its committed runs (no training)"
 	@echo "make reproduce-pointmaze - RCPO, PID, fixed penalties and scripted routes on PointMaze-Hazard-v0 (resumable) -> results/pointmaze/"
 	@echo "make report-pointmaze - rebuild results/pointmaze/ from its committed runs (no training)"
+	@echo "make report-settle - the settling study's table (has λ settled by the written rule?) -> results/highway-settle/settle.md"
 	@echo "make highway-fidelity - scripted drivers on highway-env and EnvPool side by side -> results/highway/"
 	@echo "make robots-fidelity  - the six v5 robots on gymnasium and EnvPool, fixed policies -> results/mujoco-envpool/"
 	@echo "make compare-ci - a small grid-world sweep compared with results/reference/ (part of make test)"
@@ -130,6 +131,10 @@ reproduce-pointmaze: $(STAMP)
 
 report-pointmaze: $(STAMP)
 	$(RCPO) report results/pointmaze
+
+# The settling study of the driving task (benchmark/suites/highway-settle.toml), from its committed runs.
+report-settle: $(STAMP)
+	$(PY) -m benchmark.report.settle results/highway-settle/runs --out results/highway-settle/settle.md
 
 # The scripted drivers on highway-env (v0) and EnvPool (v1), 500 seeded episodes each (about 40 min on one core).
 highway-fidelity: $(STAMP)

@@ -1,5 +1,7 @@
 """Reports: table statistics and marks by hand, the n < 5 warning, byte-for-byte output (claims: test_claims.py)."""
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -8,7 +10,7 @@ from benchmark import stats
 from benchmark.aggregate import CURVE_COLUMNS, SUMMARY_COLUMNS, write_csv
 from benchmark.methods import method_rows
 from benchmark.report import FEW_SEEDS_NOTE, axis_showing, latex_tables, load, markdown_tables, write_report
-from benchmark.report.training import settled
+from benchmark.report.training import drift, settled
 
 TASK = "Toy-Synthetic-v0"  # not a registered task: the report works from the tables alone
 
@@ -324,3 +326,15 @@ def test_settled_by_hand():
     assert settled(steps, np.zeros(100)) and not settled(steps[:2], np.ones(2))
     rising_tail = np.where(steps < 750, 5.0, 5.0 + 0.01 * (steps - 750))  # flat, then up 2.4 in the last quarter
     assert not settled(steps, rising_tail)
+    change, mean = drift(steps, 5 + 0.001 * steps)
+    assert change == pytest.approx(0.24) and mean == pytest.approx(5 + 0.001 * 870)  # the tail's mean step: 870
+
+
+def test_the_committed_settling_study_regenerates(monkeypatch):
+    from benchmark.report import settle
+
+    root = Path(__file__).resolve().parent.parent
+    monkeypatch.chdir(root)  # the table names the folder as make report-settle gives it
+    committed = root / "results" / "highway-settle" / "settle.md"
+    assert committed.is_file(), "make report-settle writes it"
+    assert settle.table(Path("results/highway-settle/runs")) == committed.read_text(encoding="utf-8")

@@ -35,26 +35,35 @@ INTRO = (  # the report's words above the table
 SETTLE_FRACTION, SETTLE_TOLERANCE = 0.25, 0.05  # the stopping rule of `settled`, fixed before the runs it judged
 
 
-def settled(env_steps, multiplier, fraction: float = SETTLE_FRACTION, tolerance: float = SETTLE_TOLERANCE) -> bool:
-    """Whether λ has settled by the end of a run: its drift over the last ``fraction`` of the steps is small.
+def drift(env_steps, multiplier, fraction: float = SETTLE_FRACTION) -> tuple[float, float]:
+    """λ's least-squares drift over the last ``fraction`` of the steps (slope × that span) and λ's mean there.
 
-    The drift is the least-squares slope of λ against env steps over the rows in the last ``fraction`` of the run's
-    steps, times that span; λ has settled when ``|drift| ≤ tolerance · |mean λ|`` there (a λ that stays at 0
-    throughout that span has settled too). Rows with a NaN λ are left out; fewer than 3 rows cannot settle.
+    Rows with a NaN λ are left out; (NaN, NaN) when fewer than 3 rows remain, or fall in that span.
     """
     steps, lam = np.asarray(env_steps, dtype=np.float64), np.asarray(multiplier, dtype=np.float64)
     keep = np.isfinite(lam) & np.isfinite(steps)
     steps, lam = steps[keep], lam[keep]
     if len(steps) < 3:
-        return False
+        return float("nan"), float("nan")
     start = steps.max() - fraction * (steps.max() - steps.min())
     tail_steps, tail = steps[steps >= start], lam[steps >= start]
     if len(tail) < 3:
-        return False
+        return float("nan"), float("nan")
     if not tail.any():
-        return True
+        return 0.0, 0.0
     slope = np.polyfit(tail_steps, tail, 1)[0]
-    return bool(abs(slope * (tail_steps.max() - tail_steps.min())) <= tolerance * abs(tail.mean()))
+    return float(slope * (tail_steps.max() - tail_steps.min())), float(tail.mean())
+
+
+def settled(env_steps, multiplier, fraction: float = SETTLE_FRACTION, tolerance: float = SETTLE_TOLERANCE) -> bool:
+    """Whether λ has settled by the end of a run: its drift over the last ``fraction`` of the steps is small.
+
+    The drift is the least-squares slope of λ against env steps over the rows in the last ``fraction`` of the run's
+    steps, times that span (`drift`); λ has settled when ``|drift| ≤ tolerance · |mean λ|`` there (a λ that stays
+    at 0 throughout that span has settled too). Rows with a NaN λ are left out; fewer than 3 rows cannot settle.
+    """
+    change, mean = drift(env_steps, multiplier, fraction)
+    return bool(np.isfinite(change) and abs(change) <= tolerance * abs(mean))
 
 
 def _per_seed(c: pd.DataFrame, with_length: bool) -> dict[str, float]:
