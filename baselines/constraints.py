@@ -220,6 +220,9 @@ class ConstraintTracker:
                 self.kind, f["cost"], f["disc_cost"], f["length"], self.step_cost, self.steps
             )
         if warmed_up and np.isfinite(estimate):
+            advance = getattr(self.multiplier, "advance", None)  # a rule whose step follows a schedule
+            if advance is not None:
+                advance(env_steps)
             self.multiplier.update(estimate)
         if np.isfinite(estimate):  # J̄ follows the policy from the start, warm-up or not
             self.average_cost = estimate

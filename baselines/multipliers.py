@@ -22,7 +22,11 @@ class Multiplier(Protocol):
         ...
 
     def update(self, measured_constraint: float) -> float:
-        """Take one step from the Monte-Carlo estimate Ĵ_C of the constraint; return the new λ."""
+        """Take one step from the Monte-Carlo estimate Ĵ_C of the constraint; return the new λ.
+
+        A rule whose step follows a schedule also has ``advance(env_steps)``, which the tracker calls with the run's
+        env steps so far before each `update` (`RCPOMultiplier` with a decay).
+        """
         ...
 
 
@@ -152,24 +156,50 @@ class RCPOMultiplier(LearnedMultiplier):
 
     ``learning_rate`` η_λ must be on the slow timescale (small next to the policy's step size), so that the policy
     tracks the best response to the current λ (the paper's two-timescale condition, Assumption 2).
+
+    With ``decay_steps = T`` the step shrinks over the run as η_λ(t) = η_λ · (1 − t/T)², t the env steps so far: a
+    learner whose own step decays linearly to 0 (DQN's and PPO's ``lr_decay``) then keeps η_λ / η_θ → 0, the
+    paper's ordering of the timescales, instead of a constant η_λ outgrowing the vanishing policy step at the end.
     """
 
-    def __init__(self, limit: float, learning_rate: float, initial: float = 0.0, max_value: float = 1000.0):
+    def __init__(
+        self,
+        limit: float,
+        learning_rate: float,
+        initial: float = 0.0,
+        max_value: float = 1000.0,
+        decay_steps: int | None = None,
+    ):
         """Create the rule.
 
         Raises:
-            ValueError: for a negative limit, learning rate or bound, or an initial value outside [0, max_value].
+            ValueError: for a negative limit, learning rate or bound, an initial value outside [0, max_value], or
+                a ``decay_steps`` below 1.
         """
         for name, v in (("limit", limit), ("multiplier_lr", learning_rate), ("multiplier_max", max_value)):
             if check_finite(name, v) < 0:
                 raise ValueError(f"{name} must be >= 0, got {v}")
+        if decay_steps is not None and decay_steps < 1:
+            raise ValueError(f"decay_steps must be >= 1, got {decay_steps}")
         self._init_bounds(limit, initial, max_value)
         self.learning_rate = float(learning_rate)
+        self.decay_steps = decay_steps
+        self.env_steps = 0
+
+    def advance(self, env_steps: int) -> None:
+        """Where the run is (its env steps so far): the position on the step's schedule."""
+        self.env_steps = int(env_steps)
+
+    def step_size(self) -> float:
+        """η_λ now: η_λ · (1 − t/T)² with a decay (t the env steps of the last `advance`), else η_λ."""
+        if self.decay_steps is None:
+            return self.learning_rate
+        return self.learning_rate * (1.0 - min(max(self.env_steps, 0), self.decay_steps) / self.decay_steps) ** 2
 
     def update(self, measured_constraint: float) -> float:
-        """One projected ascent step from the measured constraint Ĵ_C."""
+        """One projected ascent step from the measured constraint Ĵ_C (step size `step_size`)."""
         measured = check_finite("measured constraint", measured_constraint)
-        self._value = min(max(self._value + self.learning_rate * (measured - self.limit), 0.0), self.max_value)
+        self._value = min(max(self._value + self.step_size() * (measured - self.limit), 0.0), self.max_value)
         return self._value
 
 
@@ -197,7 +227,14 @@ class FixedMultiplier:
         return self._value
 
 
-LEARNING_SETTINGS = ("multiplier_lr", "multiplier_lr_relative", "limit_margin", "multiplier_init", "multiplier_max")
+LEARNING_SETTINGS = (
+    "multiplier_lr",
+    "multiplier_lr_relative",
+    "limit_margin",
+    "multiplier_init",
+    "multiplier_max",
+    "multiplier_lr_decay",
+)
 
 
 class Algorithm:
@@ -258,7 +295,11 @@ class RCPO(Algorithm):
     def multiplier(run, params) -> Multiplier:
         """`RCPOMultiplier` toward α·(1 − limit_margin) with the run's η_λ, initial value and cap."""
         return RCPOMultiplier(
-            run.multiplier_target, run.multiplier_learning_rate, run.multiplier_init, run.multiplier_max
+            run.multiplier_target,
+            run.multiplier_learning_rate,
+            run.multiplier_init,
+            run.multiplier_max,
+            decay_steps=run.steps if run.multiplier_lr_decay else None,
         )
 
 

@@ -52,6 +52,9 @@ class RunConfig:
             wrong side about half the time; feasibility is always judged against α itself.
         multiplier_init: λ at the start of ``rcpo`` (the paper starts at 0).
         multiplier_max: λ_max, the upper end of the projection of ``rcpo``.
+        multiplier_lr_decay: if true, η_λ of ``rcpo`` decays over the budget as η_λ · (1 − t/T)²
+            (`baselines.multipliers.RCPOMultiplier`). In the hash only when true, so the runs made before it keep
+            theirs.
         learner: a name of `baselines.registry.LEARNERS` (default: the task's).
         eval_episodes: Monte-Carlo evaluation episodes of the final policy (``eval.csv``), at least 1.
         penalty_shape: ``classic``, the paper's ``r − λ·c``; for ``mean`` constraints only, ``lagrangian``,
@@ -85,6 +88,7 @@ class RunConfig:
     limit_margin: float = 0.0
     multiplier_init: float = 0.0
     multiplier_max: float = 100.0
+    multiplier_lr_decay: bool = False
     learner: str | None = None
     eval_episodes: int = 1000
     penalty_shape: str = "classic"
@@ -120,6 +124,8 @@ class RunConfig:
         if d["penalty_shape"] != "centered":  # read by the centred shape only: older runs keep their hashes
             del d["centered_scale"]
         d.update({k: None for k in LEARNING_SETTINGS if k not in algorithm.reads})  # settings the rule never reads
+        if not d["multiplier_lr_decay"]:  # added later: off (or unread), the runs made before it keep their hashes
+            del d["multiplier_lr_decay"]
         if d["algo_params"]:
             d["algo_params"] = dict(sorted(d["algo_params"].items()))
         else:

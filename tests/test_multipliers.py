@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from baselines import registry
@@ -89,3 +90,40 @@ def test_pid_integral_alone_is_rcpo_and_initial_value():
         PIDMultiplier(limit=0.1, kp=1.0, ki=0.0, kd=0.0, initial=1.0)
     with pytest.raises(ValueError, match="measured constraint must be finite"):
         PIDMultiplier(limit=0.1, kp=1.0, ki=1.0, kd=0.0).update(math.nan)
+
+
+def test_the_multiplier_step_decays_as_the_square_of_the_remaining_budget():
+    rule = RCPOMultiplier(limit=0.1, learning_rate=2.0, decay_steps=100)
+    assert rule.step_size() == 2.0  # before the first advance: t = 0
+    rule.advance(50)
+    assert rule.step_size() == pytest.approx(2.0 * 0.25)
+    assert rule.update(0.5) == pytest.approx(0.5 * 0.4)  # λ = 0 + 0.5 · (0.5 − 0.1)
+    rule.advance(150)  # past the budget: the step is 0, λ stays
+    assert rule.step_size() == 0.0 and rule.update(0.9) == pytest.approx(0.2)
+    assert RCPOMultiplier(limit=0.1, learning_rate=2.0).step_size() == 2.0  # no decay: constant
+    with pytest.raises(ValueError, match="decay_steps must be >= 1"):
+        RCPOMultiplier(limit=0.1, learning_rate=2.0, decay_steps=0)
+
+
+def test_the_tracker_moves_a_scheduled_rule_at_the_period_s_env_steps():
+    from baselines.constraints import ConstraintTracker
+
+    rule = RCPOMultiplier(limit=0.0, learning_rate=1.0, decay_steps=40)
+    tracker = ConstraintTracker("mean", rule, n_envs=1, gamma=0.99)
+    for end in (10, 20, 30, 40):
+        for _ in range(10):
+            tracker.step(np.zeros(1), np.ones(1), np.zeros(1, dtype=bool))
+        tracker.end_period(end)
+    # Ĵ_C = 1 every period; the steps are (1 − 10/40)², (1 − 20/40)², (1 − 30/40)², 0.
+    assert rule.value == pytest.approx(0.75**2 + 0.5**2 + 0.25**2)
+
+
+def test_the_decay_is_in_the_hash_only_when_on():
+    from benchmark.config import resolve
+
+    off = resolve("GridWorld-MarsRover-v0", "rcpo", {})
+    on = resolve("GridWorld-MarsRover-v0", "rcpo", {"multiplier_lr_decay": True})
+    assert "multiplier_lr_decay" not in off.semantic() and on.semantic()["multiplier_lr_decay"] is True
+    assert on.config_hash != off.config_hash
+    fixed = resolve("GridWorld-MarsRover-v0", "fixed", {"penalty": 1.0, "multiplier_lr_decay": True})
+    assert "multiplier_lr_decay" not in fixed.semantic()  # a frozen λ does not read it
