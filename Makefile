@@ -91,10 +91,11 @@ reference: $(STAMP)
 	$(RCPO) report .cache/reference-runs --suite benchmark/suites/compare-ci.toml --out results/reference \
 		--title "Reference for make compare-ci"
 
-# Resumable: finished runs under runs/gridworld are kept and skipped; the report is rebuilt from all of them.
+# Resumable across sessions and machines like the other reproductions: the finished run folders (with their small
+# weights) are committed under results/gridworld/runs and skipped; the report is rebuilt from all of them.
 reproduce-gridworld: $(STAMP)
-	$(RCPO) sweep benchmark/suites/gridworld.toml --workers $(WORKERS) --out runs/gridworld
-	$(RCPO) report runs/gridworld --suite benchmark/suites/gridworld.toml --out results/gridworld \
+	$(RCPO) sweep benchmark/suites/gridworld.toml --workers $(WORKERS) --out results/gridworld/runs
+	$(RCPO) report results/gridworld/runs --suite benchmark/suites/gridworld.toml --out results/gridworld \
 		--title "Grid-world reproduction (RCPO, Section 5.1)"
 
 # Rebuild the committed grid-world report from its committed tables (no training).
