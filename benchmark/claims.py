@@ -420,9 +420,15 @@ def _one_lambda_per_task(s: pd.DataFrame, protocol: Protocol) -> Claim:
 def reference_labels(s: pd.DataFrame) -> list[str]:
     """Labels of the untrained reference policies in ``s`` (``do-nothing``, ``scripted-<policy>``), sorted."""
     from baselines.registry import algorithm
+    from benchmark.peers import omnisafe
 
     pairs = s[["label", "algo"]].drop_duplicates()
-    return sorted(lab for lab, algo in pairs.itertuples(index=False) if not algorithm(algo).trains)
+    untrained = [
+        lab
+        for lab, algo in pairs.itertuples(index=False)
+        if not omnisafe.is_label(algo) and not algorithm(algo).trains  # a peer's algorithm trains and is not ours
+    ]
+    return sorted(untrained)
 
 
 def beats_reference_policies(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, label: str = "rcpo") -> Claim:

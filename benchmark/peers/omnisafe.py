@@ -74,6 +74,11 @@ def label(algo: str) -> str:
     return f"omnisafe-{algo}"
 
 
+def is_label(name: str) -> bool:
+    """Whether ``name`` (a summary's ``label`` or ``algo``) is one of OmniSafe's algorithms run here (`label`)."""
+    return name in {label(a) for a in ALGOS}
+
+
 def env_id(task: str) -> str:
     """Safety-Gymnasium's id of one of our velocity tasks: ``Hopper-Velocity-v1`` → ``SafetyHopperVelocity-v1``.
 

@@ -6,10 +6,10 @@ regenerated from its committed data alone. Everything written is a deterministic
 statistics are closed-form and figures carry no timestamps, so the same data gives the same bytes.
 
 One module per job: `load` reads the result set, `tables` renders one table per task and limit (rows from
-`benchmark.methods`), `paper` sets the paper's own numbers beside ours, `figures` draws the curves and the
-(constraint, return) plots, and `assemble` writes them with the protocol and the paper's claims (checked by
-`benchmark.claims`) into ``REPORT.md``; `readme` (``make readme``) writes the README's results block from the
-committed reports.
+`benchmark.methods`), `paper` sets the paper's own numbers beside ours, `peers` sets OmniSafe's runs and published
+numbers beside ours on the velocity tasks, `figures` draws the curves and the (constraint, return) plots, and
+`assemble` writes them with the protocol and the paper's claims (checked by `benchmark.claims`) into
+``REPORT.md``; `readme` (``make readme``) writes the README's results block from the committed reports.
 """
 
 from benchmark.report.assemble import protocol, write_report

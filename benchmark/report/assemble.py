@@ -14,7 +14,7 @@ import pandas as pd
 
 from benchmark import aggregate, claims, integrity
 from benchmark.methods import FEW_SEEDS, method_order
-from benchmark.report import gallery, paper, training
+from benchmark.report import gallery, paper, peers, training
 from benchmark.report.figures import figures
 from benchmark.report.load import FRONTIER_POINTS, ResultSet, load
 from benchmark.report.tables import latex_tables, markdown_tables
@@ -195,6 +195,9 @@ def write_report(
     floor_lines = paper.floors(result.summary)
     if floor_lines:
         report += ["## Unconstrained PPO against the floors", "", *floor_lines]
+    beside_peers = peers.section(result.summary)
+    if beside_peers:
+        report += ["## OmniSafe beside ours on the velocity tasks", "", *beside_peers]
     over_training = training.multiplier_table(result.curves)
     if over_training:
         report += ["## Learned multipliers over training", "", training.INTRO, "", *over_training, ""]
