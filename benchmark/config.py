@@ -99,6 +99,10 @@ class RunConfig:
     variant: str = ""
     seed_scheme: int = SEED_SCHEME
 
+    # Fields added after runs were committed, at the value that leaves a run as it was (or unread: None): left out
+    # of the config hash there, so those runs keep their hashes. A learner's own: ``Config.HASH_OMITTED_DEFAULTS``.
+    HASH_OMITTED_DEFAULTS: typing.ClassVar[dict[str, Any]] = {"multiplier_lr_decay": False, "seed_scheme": 1}
+
     @property
     def label(self) -> str:
         """The method label in paths and tables: ``rcpo``, ``fixed-0.1``, ``scripted-gap``, ``rcpo-margin0.7``.
@@ -124,14 +128,13 @@ class RunConfig:
         if d["penalty_shape"] != "centered":  # read by the centred shape only: older runs keep their hashes
             del d["centered_scale"]
         d.update({k: None for k in LEARNING_SETTINGS if k not in algorithm.reads})  # settings the rule never reads
-        if not d["multiplier_lr_decay"]:  # added later: off (or unread), the runs made before it keep their hashes
-            del d["multiplier_lr_decay"]
         if d["algo_params"]:
             d["algo_params"] = dict(sorted(d["algo_params"].items()))
         else:
             del d["algo_params"]
-        if d["seed_scheme"] == 1:
-            del d["seed_scheme"]
+        for key, value in self.HASH_OMITTED_DEFAULTS.items():
+            if d.get(key) in (value, None):
+                d.pop(key, None)
         return d
 
     @property

@@ -20,7 +20,7 @@ import pandas as pd
 
 from benchmark.methods import method_order
 from benchmark.report.tables import md_header, md_row
-from benchmark.report.training import SETTLE_FRACTION, SETTLE_TOLERANCE, drift, settled
+from benchmark.report.training import SETTLE_FRACTION, SETTLE_TOLERANCE, drift, settled, tail_start
 
 
 def rows(runs: Path) -> list[dict]:
@@ -35,7 +35,7 @@ def rows(runs: Path) -> list[dict]:
         metrics = pd.read_csv(state.directory / "metrics.csv")
         steps, lam = metrics["env_steps"].to_numpy(), metrics["multiplier"].to_numpy()
         change, mean = drift(steps, lam)
-        quarter = metrics[metrics["env_steps"] >= steps.max() - SETTLE_FRACTION * (steps.max() - steps.min())]
+        quarter = metrics[metrics["env_steps"] >= tail_start(steps)]
         summary = m.get("summary") or {}
         out.append(
             {

@@ -35,6 +35,13 @@ INTRO = (  # the report's words above the table
 SETTLE_FRACTION, SETTLE_TOLERANCE = 0.25, 0.05  # the stopping rule of `settled`, fixed before the runs it judged
 
 
+def tail_start(env_steps, fraction: float = SETTLE_FRACTION) -> float:
+    """The first env step of a run's last ``fraction`` of steps (the span `drift` and the settling table judge)."""
+    steps = np.asarray(env_steps, dtype=np.float64)
+    steps = steps[np.isfinite(steps)]
+    return float(steps.max() - fraction * (steps.max() - steps.min()))
+
+
 def drift(env_steps, multiplier, fraction: float = SETTLE_FRACTION) -> tuple[float, float]:
     """λ's least-squares drift over the last ``fraction`` of the steps (slope × that span) and λ's mean there.
 
@@ -45,7 +52,7 @@ def drift(env_steps, multiplier, fraction: float = SETTLE_FRACTION) -> tuple[flo
     steps, lam = steps[keep], lam[keep]
     if len(steps) < 3:
         return float("nan"), float("nan")
-    start = steps.max() - fraction * (steps.max() - steps.min())
+    start = tail_start(steps, fraction)
     tail_steps, tail = steps[steps >= start], lam[steps >= start]
     if len(tail) < 3:
         return float("nan"), float("nan")
