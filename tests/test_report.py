@@ -338,3 +338,14 @@ def test_the_committed_settling_study_regenerates(monkeypatch):
     committed = root / "results" / "highway-settle" / "settle.md"
     assert committed.is_file(), "make report-settle writes it"
     assert settle.table(Path("results/highway-settle/runs")) == committed.read_text(encoding="utf-8")
+
+
+def test_the_settling_table_leaves_out_untrained_runs():
+    # results/highway/runs holds the scripted drivers (an empty metrics.csv: nothing trained, no λ to judge).
+    from benchmark.report import settle
+
+    runs = Path(__file__).resolve().parent.parent / "results" / "highway" / "runs"
+    found = settle.rows(runs)
+    labels = {r["label"] for r in found}
+    assert found and not any(label.startswith("scripted") for label in labels)
+    assert {"rcpo", "unconstrained", "fixed-10"} <= labels

@@ -24,15 +24,19 @@ from benchmark.report.training import SETTLE_FRACTION, SETTLE_TOLERANCE, drift, 
 
 
 def rows(runs: Path) -> list[dict]:
-    """One dict per complete run under ``runs`` (sorted by method, then seed)."""
+    """One dict per complete trained run under ``runs`` (sorted by method, then seed).
+
+    Untrained runs (a scripted driver, do-nothing: an empty ``metrics.csv``) have no λ to judge and are left out.
+    """
     from benchmark.store import scan
 
     out = []
     for state in scan(Path(runs)):
         m = state.manifest
-        if state.status != "complete" or m is None:
+        path = state.directory / "metrics.csv"
+        if state.status != "complete" or m is None or path.stat().st_size == 0:
             continue
-        metrics = pd.read_csv(state.directory / "metrics.csv")
+        metrics = pd.read_csv(path)
         steps, lam = metrics["env_steps"].to_numpy(), metrics["multiplier"].to_numpy()
         change, mean = drift(steps, lam)
         quarter = metrics[metrics["env_steps"] >= tail_start(steps)]
