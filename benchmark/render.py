@@ -9,9 +9,10 @@
   the episodes are new draws from the same seeds.
 - **Renderers.** MuJoCo offscreen for the robots and PointMaze (headless: `gl_backend` picks ``MUJOCO_GL``),
   highway-env's for the driving tasks, `tasks.gridworld.mars_rover.MarsRoverGrid.render_rgb` for the grid world.
-  EnvPool's highway twins (v1) have no renderer: their policy drives the v0 task of the same observations and
-  actions (`tasks.registry.TaskSpec.render_with`) with the same seeds, so the scenes are highway-env's, not those
-  the v1 evaluation drove (said in `Rendered.note`).
+  EnvPool's tasks (highway v1, robots v2) have no renderer: their policy drives the reference-simulator task of the
+  same observations and actions (highway-env's v0, gymnasium's Torque-v1; `tasks.registry.TaskSpec.render_with`)
+  with the same seeds, so the episodes are that simulator's, not those the evaluation drove (said in
+  `Rendered.note`). A task with neither (Highway-Speed-v2) is refused with one line.
 - **Overlay.** A band under each frame: step, running return and cost, and λ (the run's final multiplier).
 - **Encoding.** imageio: ``.mp4`` through imageio-ffmpeg, ``.gif`` through pillow (``uv sync --extra render``).
 """
@@ -231,9 +232,11 @@ def render_run(
     note = None
     if spec.render_with:
         note = (
-            f"{cfg.task} has no renderer (EnvPool): its policy drives {rendered_task} (highway-env) with the "
-            "evaluation's seeds, so these are highway-env's scenes, not the ones the evaluation drove"
+            f"{cfg.task} has no renderer (EnvPool): its policy drives {rendered_task} (the reference simulator) with "
+            "the evaluation's seeds, so these are that simulator's episodes, not the ones the evaluation drove"
         )
+    elif not _can_render(spec):
+        raise RenderError(f"{cfg.task} has no renderer (its simulator draws nothing) and no twin task that draws it")
     multiplier = float((manifest.get("summary") or {}).get("final_multiplier", 0.0))
     env = tasks.make(rendered_task, render_mode="rgb_array")
     try:
@@ -250,6 +253,18 @@ def render_run(
     finally:
         env.close()
     return Rendered(drawn, cfg.task, rendered_task, mode, multiplier, fps, note)
+
+
+def _can_render(spec) -> bool:
+    """False when the task's env class declares no ``rgb_array`` render mode (EnvPool's).
+
+    A factory function's env is only known once made, so it is given the benefit of the doubt.
+    """
+    import gymnasium
+    from gymnasium.envs.registration import load_env_creator
+
+    creator = load_env_creator(gymnasium.spec(spec.gym_id).entry_point)
+    return not isinstance(creator, type) or "rgb_array" in creator.metadata.get("render_modes", [])
 
 
 def _frame(env, width: int | None) -> np.ndarray:

@@ -59,8 +59,9 @@ class TaskSpec:
             task's results (algorithm ``scripted``), or None. Not part of the task's definition: a reference
             policy does not change the task.
         render_with: the id of a task whose env draws this task's episodes, when this one's has no renderer and
-            that one has the same observations, actions and dynamics' definition (EnvPool's highway twins: the
-            highway-env v0 task), or None. Not part of the definition either.
+            that one has the same observations, actions and dynamics' definition (EnvPool's twins: highway-env's v0
+            task for highway v1, gymnasium's Torque-v1 for a robot's Torque-v2), or None. Not part of the
+            definition either.
     """
 
     id: str

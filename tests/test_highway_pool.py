@@ -15,7 +15,7 @@ from tasks.highway.pool import COLLISION_POOL_CONFIG, POOL_CONFIG, CollisionPool
 
 envpool = pytest.importorskip("envpool")
 
-POOL_IDS = ["Highway-Collision-v1", "Highway-Speed-v1"]
+POOL_IDS = ["Highway-Collision-v1", "Highway-Speed-v1", "Highway-Speed-v2"]
 ACTIONS = (1, 3, 3, 2, 1, 1, 0, 4, 4, 1, 2, 1, 3, 0, 0, 2)  # every meta-action, lane changes both ways
 RUNTIME_KEYS = {"num_envs", "batch_size", "num_threads", "max_num_players", "thread_affinity_offset", "base_path"}
 RUNTIME_KEYS |= {"seed", "env_seed", "gym_reset_return_info"}
@@ -162,3 +162,26 @@ def test_scripted_reference_driver_is_a_run_evaluated_like_the_learners(tmp_path
     # The policy is applied observation by observation: always SLOWER here.
     policy = registry.algorithm(cfg.algo).untrained_policy(cfg)
     assert (policy.act(np.zeros((4, 5, 5), dtype=np.float32), "scripted") == SLOWER).all()
+
+
+def test_speed_v2_is_v1_with_the_reward_unnormalised():
+    """Same seeds and actions: v2's reward is v1's mapped back from [0, 1] to [−1, 0.5] (highway-env normalises the
+    raw reward with lmap over [collision_reward, high_speed + right_lane] = [−1, 0.5]: r_raw = 1.5·r − 1); the
+    observations, costs and crashes are v1's."""
+    from tasks.highway.pool import SpeedRawPoolVec
+
+    rng = np.random.default_rng(0)
+    v1, v2 = SpeedPoolVec(8, range(8), 30), SpeedRawPoolVec(8, range(8), 30)
+    v1.reset(), v2.reset()
+    crashes = 0
+    for _ in range(60):
+        action = rng.integers(0, 5, 8)
+        obs1, r1, c1, term1, *_ = v1.step(action)
+        obs2, r2, c2, term2, *_ = v2.step(action)
+        np.testing.assert_array_equal(obs1, obs2)
+        np.testing.assert_array_equal(c1, c2)
+        np.testing.assert_array_equal(term1, term2)
+        np.testing.assert_allclose(r2, 1.5 * r1 - 1.0, atol=1e-6)
+        crashes += int(term1.sum())
+    assert crashes > 0  # random driving crashes: the −1 of a crash step is compared too
+    v1.close(), v2.close()

@@ -134,3 +134,22 @@ def test_overlay_shows_step_return_cost_and_the_multiplier():
     frame = np.zeros((7, 9, 3), dtype=np.uint8)
     drawn = render.overlay(frame, render.status(3, 1.0, 0.0, 1.0), title="rcpo")
     assert drawn.shape == (7 + 2 * render.BAND + 1, 10, 3)  # bands above and below, sides made even
+
+
+@pytest.mark.e2e
+def test_a_robot_on_envpool_is_drawn_by_its_gymnasium_twin(tmp_path):
+    try:
+        render.gl_backend()
+    except render.RenderError as e:
+        pytest.skip(f"no headless OpenGL backend for MuJoCo here: {e}")
+    directory = _train(tmp_path, "Hopper-Torque-v2", 2_048)
+    drawn = render.render_run(directory, episodes=1, mode="deterministic", size=48)
+    assert (drawn.task, drawn.rendered_task) == ("Hopper-Torque-v2", "Hopper-Torque-v1")
+    assert "no renderer" in drawn.note and len(drawn.frames) == drawn.episodes[0].length + 1
+
+
+@pytest.mark.e2e
+def test_a_task_with_no_renderer_and_no_twin_is_refused_in_one_line(tmp_path):
+    directory = _train(tmp_path, "Highway-Speed-v2", 300)
+    with pytest.raises(render.RenderError, match="Highway-Speed-v2 has no renderer"):
+        render.render_run(directory, episodes=1)

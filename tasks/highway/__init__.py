@@ -7,7 +7,7 @@ and the calibration of the limits α.
 import copy
 
 from tasks.highway.config import COLLISION_CONFIG, SPEED_CONFIG, SPEED_LIMIT, episode_steps
-from tasks.highway.pool import COLLISION_POOL_CONFIG, SPEED_POOL_CONFIG
+from tasks.highway.pool import COLLISION_POOL_CONFIG, SPEED_POOL_CONFIG, SPEED_RAW_POOL_CONFIG
 from tasks.registry import TaskSpec, hyperparameters, register_task
 
 TASKS = {  # id: (entry point, kwargs, constraint, limit α, description)
@@ -44,6 +44,14 @@ POOL_TASKS = {  # id: (entry point, batched entry point, kwargs, constraint, lim
         "mean",
         0.1,
         "highway-fast on EnvPool: speed limit 25 m/s; mean normalised excess speed <= alpha",
+    ),
+    "Highway-Speed-v2": (
+        "tasks.highway.pool:SpeedRawPoolEnv",
+        "tasks.highway.pool:SpeedRawPoolVec",
+        {"config": SPEED_RAW_POOL_CONFIG, "speed_limit": SPEED_LIMIT},
+        "mean",
+        0.1,
+        "highway-fast on EnvPool, un-normalised reward (pays for speed): speed limit 25 m/s; mean excess <= alpha",
     ),
 }
 

@@ -13,6 +13,9 @@ and the two are compared statistically (``python -m tasks.highway.bench fidelity
   Constraint ``probability`` ≤ α = 0.1.
 - ``Highway-Speed-v1``: highway-fast's reward unchanged; cost ``clip((v − 25) / (30 − 25), 0, 1)`` of the ego speed
   ``info["speed"]``. Constraint ``mean`` ≤ α = 0.1.
+- ``Highway-Speed-v2``: the same cost and constraint on highway-fast's un-normalised reward (``normalize_reward =
+  False``: 0.1 on the right lane + 0.4 · (v − 20) / 10 per step, −1 on a crash), so that speed, not survival,
+  is what the reward pays for (`SpeedRawPoolEnv`).
 
 `HighwayPoolVec` serves all env copies of a run from one EnvPool instance (the batched ``vector_entry_point``);
 `HighwayPoolEnv` is one copy as a gymnasium env (``tasks.make``, the registry's contract tests).
@@ -66,6 +69,7 @@ POOL_CONFIG: dict[str, Any] = {
 }
 COLLISION_POOL_CONFIG: dict[str, Any] = {**copy.deepcopy(POOL_CONFIG), "collision_reward": 0.0}
 SPEED_POOL_CONFIG: dict[str, Any] = copy.deepcopy(POOL_CONFIG)
+SPEED_RAW_POOL_CONFIG: dict[str, Any] = {**copy.deepcopy(POOL_CONFIG), "normalize_reward": False}
 TASK_ID = "HighwayFast-v0"  # EnvPool's id
 
 
@@ -181,6 +185,12 @@ class SpeedPoolVec(_SpeedCost, HighwayPoolVec):
     """Batched ``Highway-Speed-v1`` (module docstring)."""
 
 
+class SpeedRawPoolVec(SpeedPoolVec):
+    """Batched ``Highway-Speed-v2`` (module docstring)."""
+
+    CONFIG = SPEED_RAW_POOL_CONFIG
+
+
 class HighwayPoolEnv(gymnasium.Env):
     """One copy of a v1 highway task as a gymnasium env (``reset(seed=s)`` rebuilds the pool with seed s).
 
@@ -250,3 +260,26 @@ class SpeedPoolEnv(HighwayPoolEnv):
     """
 
     VEC = SpeedPoolVec
+
+
+class SpeedRawPoolEnv(SpeedPoolEnv):
+    """``Highway-Speed-v2``: the 25 m/s limit of v1 against a reward that pays for speed rather than for survival.
+
+    - Observation and action: as `HighwayPoolEnv`.
+    - Reward: highway-fast's un-normalised reward: 0.1 · (on the right lane) + 0.4 · clip((v − 20) / 10, 0, 1) per
+      step, −1 on the step of a crash (which ends the episode).
+    - Cost: ``info["cost"]`` = ``clip((v − 25) / (30 − 25), 0, 1)`` of the ego speed after the step (as v1).
+    - Constraint: ``mean``: the episode's average per-step cost ≤ α.
+
+    Why a v2: under v1's normalised reward every step alive pays at least 0.73 of the best step's 1.0, so the crash
+    risk of driving faster outweighs the speed it earns, and slow safe driving is near-optimal with or without the
+    limit (results/highway: unconstrained DQN returned less than the feasible RCPO; docs/highway.md). Unscaled, a
+    step at 30 m/s pays five times one at 20 m/s, and the limit at 25 m/s costs return. Calibrated on held-out seeds
+    (benchmark/suites/highway-tune-speed.toml).
+
+    Version History:
+        - v2: highway-fast's reward without normalisation (v1: normalised to [0, 1]).
+        - v1: EnvPool 1.2.7's ``HighwayFast-v0`` (v0: highway-env 1.12.1).
+    """
+
+    VEC = SpeedRawPoolVec

@@ -56,6 +56,7 @@ for robot, (calibrated, what) in ROBOTS.items():
             learner_params=_learner,
             run_params=_run,
             description=f"{robot} on EnvPool: {what} without control cost; mean |torque| / max <= alpha",
+            render_with=f"{robot}-Torque-v1",  # EnvPool's robots draw nothing: v1 is the same task on gymnasium
         )
     )
 
