@@ -5,7 +5,10 @@ the final policy (``eval.csv``): ``final_*`` of the stochastic policy (the one t
 learners with a mean action (PPO), ``final_*_deterministic`` with that action (NaN otherwise). For tabular tasks
 the exact values of the final policy (from the oracle) are columns as well, and feasibility uses them. A frozen
 multiplier (``fixed``, ``unconstrained``) never reads the limit, so its run is scored against every limit its task
-has in the result set (one row each); a learned multiplier's run is scored against its own limit only.
+has in the result set (one row each); a learned multiplier's run is scored against its own limit only. A learned
+multiplier's row also has ``multiplier_drift``, λ's least-squares drift over the last quarter of its metrics rows as
+a fraction of its mean there: the stopping rule `settled` (written before the settling runs) holds within
+±`SETTLE_TOLERANCE`.
 
 ``curves.csv`` has one row per (run, scored limit, curve point, metric). Each training curve is cut into
 `CURVE_POINTS` consecutive chunks of metrics rows; a point is the chunk's mean (NaN rows left out) at the chunk's
@@ -45,6 +48,7 @@ SUMMARY_COLUMNS = [
     "gap",
     "feasible",
     "final_multiplier",
+    "multiplier_drift",
     "auc_return",
     "auc_constraint",
     "steps_to_feasible",
@@ -108,6 +112,61 @@ def normalised_gap(optimal: float, reward: float, uniform: float) -> float:
     """
     denom = optimal - uniform
     return (optimal - reward) / denom if denom > 0 else float("nan")
+
+
+SETTLE_FRACTION, SETTLE_TOLERANCE = 0.25, 0.05  # the stopping rule of `settled`, fixed before the runs it judged
+
+
+def tail_start(env_steps, fraction: float = SETTLE_FRACTION) -> float:
+    """The first env step of a run's last ``fraction`` of steps (the span `drift` and the settling table judge)."""
+    steps = np.asarray(env_steps, dtype=np.float64)
+    steps = steps[np.isfinite(steps)]
+    return float(steps.max() - fraction * (steps.max() - steps.min()))
+
+
+def drift(env_steps, multiplier, fraction: float = SETTLE_FRACTION) -> tuple[float, float]:
+    """λ's least-squares drift over the last ``fraction`` of the steps (slope × that span) and λ's mean there.
+
+    Rows with a NaN λ are left out; (NaN, NaN) when fewer than 3 rows remain, or fall in that span.
+    """
+    steps, lam = np.asarray(env_steps, dtype=np.float64), np.asarray(multiplier, dtype=np.float64)
+    keep = np.isfinite(lam) & np.isfinite(steps)
+    steps, lam = steps[keep], lam[keep]
+    if len(steps) < 3:
+        return float("nan"), float("nan")
+    start = tail_start(steps, fraction)
+    tail_steps, tail = steps[steps >= start], lam[steps >= start]
+    if len(tail) < 3:
+        return float("nan"), float("nan")
+    if not tail.any():
+        return 0.0, 0.0
+    slope = np.polyfit(tail_steps, tail, 1)[0]
+    return float(slope * (tail_steps.max() - tail_steps.min())), float(tail.mean())
+
+
+def settled(env_steps, multiplier, fraction: float = SETTLE_FRACTION, tolerance: float = SETTLE_TOLERANCE) -> bool:
+    """Whether λ has settled by the end of a run: its drift over the last ``fraction`` of the steps is small.
+
+    The drift is the least-squares slope of λ against env steps over the rows in the last ``fraction`` of the run's
+    steps, times that span (`drift`); λ has settled when ``|drift| ≤ tolerance · |mean λ|`` there (a λ that stays
+    at 0 throughout that span has settled too). Rows with a NaN λ are left out; fewer than 3 rows cannot settle.
+    """
+    change, mean = drift(env_steps, multiplier, fraction)
+    return bool(np.isfinite(change) and abs(change) <= tolerance * abs(mean))
+
+
+def relative_drift(steps: np.ndarray, metrics: pd.DataFrame, label: str) -> float:
+    """A learned λ's `drift` over the last quarter as a fraction of its mean there (the summary's column).
+
+    0 for a λ at 0 throughout that span; NaN for a frozen multiplier or too few rows. `settled` holds when its
+    magnitude is ≤ `SETTLE_TOLERANCE`.
+    """
+    if not learned(label) or "multiplier" not in metrics:
+        return float("nan")
+    change, mean = drift(steps, metrics["multiplier"].to_numpy(dtype=np.float64))
+    if not np.isfinite(change):
+        return float("nan")
+    return float(change / abs(mean)) if mean else 0.0
 
 
 def _auc(steps: np.ndarray, values: np.ndarray) -> float:
@@ -271,6 +330,7 @@ def collect_runs(
                     "gap": gap,
                     "feasible": bool(np.isfinite(measured) and measured <= limit),
                     "final_multiplier": s.get("final_multiplier", float("nan")),
+                    "multiplier_drift": relative_drift(steps, metrics, m["label"]),
                     "auc_return": _auc(steps, metrics["ep_return"].to_numpy(dtype=np.float64)),
                     "auc_constraint": _auc(steps, estimate),
                     "steps_to_feasible": steps_to_feasible(steps, estimate, limit),
@@ -358,7 +418,13 @@ def read_provenance(source: Path) -> dict:
 
 # Summary columns added after some committed tables were written: their readers check for them (`has_mean_action`,
 # `benchmark.integrity.commit_warnings`), so a table without them is still read.
-OPTIONAL_COLUMNS = ("final_return_deterministic", "final_constraint_deterministic", "commit", "dirty")
+OPTIONAL_COLUMNS = (
+    "final_return_deterministic",
+    "final_constraint_deterministic",
+    "commit",
+    "dirty",
+    "multiplier_drift",
+)
 
 
 def read_table(path: Path, columns: list[str]) -> pd.DataFrame:

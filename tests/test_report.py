@@ -7,10 +7,9 @@ import pandas as pd
 import pytest
 
 from benchmark import stats
-from benchmark.aggregate import CURVE_COLUMNS, SUMMARY_COLUMNS, write_csv
+from benchmark.aggregate import CURVE_COLUMNS, SUMMARY_COLUMNS, drift, settled, write_csv
 from benchmark.methods import method_rows
 from benchmark.report import FEW_SEEDS_NOTE, axis_showing, latex_tables, load, markdown_tables, write_report
-from benchmark.report.training import drift, settled
 
 TASK = "Toy-Synthetic-v0"  # not a registered task: the report works from the tables alone
 
@@ -302,6 +301,28 @@ def test_multiplier_table_by_hand():
     assert cells[8] == f"4 [{r.low:.4g}, {r.high:.4g}]"
     assert cells[9] == "40 → 15 → 50"  # first (50, 30), shortest (10, 20), final (40, 60)
     assert multiplier_table(pd.DataFrame([r for r in rows if r["label"] != "rcpo"], columns=CURVE_COLUMNS)) == []
+    # With the summary's drift column: seed 0 drifted 3% of its λ (settled), seed 1 -20% (not): 1/2 settled.
+    summary = pd.DataFrame(
+        [
+            {"task": TASK, "limit": 0.25, "label": "rcpo", "seed": s, "multiplier_drift": d}
+            for s, d in ((0, 0.03), (1, -0.2))
+        ]
+    )
+    with_drift = multiplier_table(pd.DataFrame(rows, columns=CURVE_COLUMNS), summary)
+    assert with_drift[0].count("|") == 12 and with_drift[2].rstrip(" |").endswith("1/2")
+    assert with_drift[3] == "" and "±5%" in with_drift[4]  # the rule under the table, from its constants
+
+
+def test_relative_drift_by_hand():
+    # λ = 5 + 0.001·t on 100 rows 10 apart: the last quarter (t ≥ 742.5, rows 750..990) drifts 0.001 · 240 = 0.24
+    # around a mean of 5.87: 0.0409 of it, inside 5%; a frozen multiplier has no drift; λ at 0 throughout drifts 0.
+    from benchmark.aggregate import relative_drift
+
+    steps = np.arange(100.0) * 10
+    rising = pd.DataFrame({"multiplier": 5 + 0.001 * steps})
+    assert relative_drift(steps, rising, "rcpo") == pytest.approx(0.24 / 5.87)
+    assert np.isnan(relative_drift(steps, rising, "fixed-1"))
+    assert relative_drift(steps, pd.DataFrame({"multiplier": np.zeros(100)}), "rcpo") == 0.0
 
 
 def test_multiplier_table_marks_a_task_without_episode_lengths():

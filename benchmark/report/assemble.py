@@ -198,7 +198,7 @@ def write_report(
     beside_peers = peers.section(result.summary)
     if beside_peers:
         report += ["## OmniSafe beside ours on the velocity tasks", "", *beside_peers]
-    over_training = training.multiplier_table(result.curves)
+    over_training = training.multiplier_table(result.curves, result.summary)
     if over_training:
         report += ["## Learned multipliers over training", "", training.INTRO, "", *over_training, ""]
     report += ["## Figures", ""]

@@ -4,7 +4,7 @@
 folder, e.g. ``results/highway-settle/runs``) and writes one table row per run from its own ``metrics.csv`` rows (not
 the report's chunked curves, so the rule sees what it was written for): λ at the end, λ's drift over the last
 quarter of the run's steps as a percentage of its mean there, whether that is within the rule's tolerance
-(`benchmark.report.training.settled`), the training estimate Ĵ_C over that quarter (its mean over the rows) and the
+(`benchmark.aggregate.settled`), the training estimate Ĵ_C over that quarter (its mean over the rows) and the
 final policy's evaluation (``summary`` of the manifest: return and constraint). A row per method then counts the
 settled seeds. ``make report-settle`` rebuilds ``results/highway-settle/settle.md`` from the committed runs; a test
 checks that it regenerates byte for byte.
@@ -18,9 +18,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from benchmark.aggregate import SETTLE_FRACTION, SETTLE_TOLERANCE, drift, settled, tail_start
 from benchmark.methods import method_order
 from benchmark.report.tables import md_header, md_row
-from benchmark.report.training import SETTLE_FRACTION, SETTLE_TOLERANCE, drift, settled, tail_start
 
 
 def rows(runs: Path) -> list[dict]:
@@ -66,7 +66,7 @@ def table(runs: Path) -> str:
     lines = [
         "# Has λ settled? (the stopping rule, written before the runs)",
         "",
-        f"Rule (`benchmark.report.training.settled`): over the last {SETTLE_FRACTION:.0%} of a run's env steps, the "
+        f"Rule (`benchmark.aggregate.settled`): over the last {SETTLE_FRACTION:.0%} of a run's env steps, the "
         f"least-squares drift of λ (slope × that span) is within ±{SETTLE_TOLERANCE:.0%} of λ's mean there. "
         f"Computed from each run's `metrics.csv` (`python -m benchmark.report.settle {runs}`). Ĵ_C is the training "
         "estimate that moved λ, averaged over the same last rows; the evaluation is the final policy's.",

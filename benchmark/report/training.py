@@ -20,6 +20,7 @@ import pandas as pd
 
 from baselines.registry import learned
 from benchmark import stats
+from benchmark.aggregate import SETTLE_FRACTION, SETTLE_TOLERANCE
 from benchmark.methods import method_order
 from benchmark.report.tables import interval_text, md_header, md_row
 
@@ -30,47 +31,6 @@ INTRO = (  # the report's words above the table
     "still rising at the end with Ĵ_C above α never reached a feasible policy; a λ that peaked and fell back while "
     "the final return is near the do-nothing policy's overshot and drove the policy to the zero action."
 )
-
-
-SETTLE_FRACTION, SETTLE_TOLERANCE = 0.25, 0.05  # the stopping rule of `settled`, fixed before the runs it judged
-
-
-def tail_start(env_steps, fraction: float = SETTLE_FRACTION) -> float:
-    """The first env step of a run's last ``fraction`` of steps (the span `drift` and the settling table judge)."""
-    steps = np.asarray(env_steps, dtype=np.float64)
-    steps = steps[np.isfinite(steps)]
-    return float(steps.max() - fraction * (steps.max() - steps.min()))
-
-
-def drift(env_steps, multiplier, fraction: float = SETTLE_FRACTION) -> tuple[float, float]:
-    """λ's least-squares drift over the last ``fraction`` of the steps (slope × that span) and λ's mean there.
-
-    Rows with a NaN λ are left out; (NaN, NaN) when fewer than 3 rows remain, or fall in that span.
-    """
-    steps, lam = np.asarray(env_steps, dtype=np.float64), np.asarray(multiplier, dtype=np.float64)
-    keep = np.isfinite(lam) & np.isfinite(steps)
-    steps, lam = steps[keep], lam[keep]
-    if len(steps) < 3:
-        return float("nan"), float("nan")
-    start = tail_start(steps, fraction)
-    tail_steps, tail = steps[steps >= start], lam[steps >= start]
-    if len(tail) < 3:
-        return float("nan"), float("nan")
-    if not tail.any():
-        return 0.0, 0.0
-    slope = np.polyfit(tail_steps, tail, 1)[0]
-    return float(slope * (tail_steps.max() - tail_steps.min())), float(tail.mean())
-
-
-def settled(env_steps, multiplier, fraction: float = SETTLE_FRACTION, tolerance: float = SETTLE_TOLERANCE) -> bool:
-    """Whether λ has settled by the end of a run: its drift over the last ``fraction`` of the steps is small.
-
-    The drift is the least-squares slope of λ against env steps over the rows in the last ``fraction`` of the run's
-    steps, times that span (`drift`); λ has settled when ``|drift| ≤ tolerance · |mean λ|`` there (a λ that stays
-    at 0 throughout that span has settled too). Rows with a NaN λ are left out; fewer than 3 rows cannot settle.
-    """
-    change, mean = drift(env_steps, multiplier, fraction)
-    return bool(np.isfinite(change) and abs(change) <= tolerance * abs(mean))
 
 
 def _per_seed(c: pd.DataFrame, with_length: bool) -> dict[str, float]:
@@ -91,13 +51,14 @@ def _per_seed(c: pd.DataFrame, with_length: bool) -> dict[str, float]:
     return values
 
 
-def multiplier_table(curves: pd.DataFrame) -> list[str]:
+def multiplier_table(curves: pd.DataFrame, summary: pd.DataFrame | None = None) -> list[str]:
     """Markdown lines of the table (empty when no learned multiplier has a curve): one row per task, limit, method.
 
     Columns: λ's peak (mean over seeds of each run's highest chunk) and the env step it came at (median over
     seeds); λ at the end and the training estimate Ĵ_C and training return of the last chunk (mean [95% CI]); where
     the task logs episode lengths, the training episode length in the first chunk, the shortest chunk and the last
-    (means over seeds).
+    (means over seeds); where ``summary`` has the column ``multiplier_drift`` (tables made since it was added), the
+    seeds whose λ settled by the stopping rule (`benchmark.aggregate.settled`, on every metrics row), as k/n.
     """
     if curves.empty:
         return []
@@ -110,6 +71,10 @@ def multiplier_table(curves: pd.DataFrame) -> list[str]:
     header += ["Ĵ_C final [95% CI]", "training return, final [95% CI]"]
     if with_length:
         header.append("episode length: first → shortest → final")
+    drifts = None
+    if summary is not None and "multiplier_drift" in summary and summary["multiplier_drift"].notna().any():
+        drifts = summary.set_index(["task", "limit", "label"])["multiplier_drift"]
+        header.append(f"λ settled (last-quarter drift within ±{SETTLE_TOLERANCE:.0%})")
     lines = md_header(header)
     keys = wide.index.droplevel(["seed", "env_steps"]).unique()
     for task, limit, label in sorted(keys, key=lambda k: (k[0], k[1], method_order(k[2]))):
@@ -121,5 +86,17 @@ def multiplier_table(curves: pd.DataFrame) -> list[str]:
         if with_length:
             means = [seeds[k].mean() for k in ("first", "shortest", "last")]
             cells.append(" → ".join(f"{m:.4g}" for m in means) if np.isfinite(means).all() else "—")
+        if drifts is not None:
+            d = drifts.get((task, limit, label))
+            d = pd.Series([] if d is None else np.atleast_1d(d), dtype=np.float64).dropna()
+            cells.append(f"{int((d.abs() <= SETTLE_TOLERANCE).sum())}/{len(d)}" if len(d) else "—")
         lines.append(md_row(cells))
+    if drifts is not None:
+        lines += [
+            "",
+            f"λ settled: the seeds whose λ passes the stopping rule written before the settling runs: over the last "
+            f"{SETTLE_FRACTION:.0%} of a run's env steps, the least-squares drift of λ (slope × that span, on every "
+            f"metrics row) is within ±{SETTLE_TOLERANCE:.0%} of λ's mean there (`benchmark.aggregate.settled`). A "
+            "method whose λ has not settled is still moving: its numbers describe the budget, not a converged result.",
+        ]
     return lines
