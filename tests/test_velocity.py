@@ -83,11 +83,13 @@ def test_threshold_validated():
 
 
 def test_learner_is_the_robots_ppo_with_the_sum_constraint_s_penalty():
-    torque = resolve("Hopper-Torque-v1", "rcpo", {})
+    # The robot's own PPO (its Torque-v2 task's: the shared [defaults.ppo], and a robot's own learner settings where
+    # its tuning adopted them, Swimmer's rl-zoo recipe), the classic penalty of a sum constraint.
     for robot in VELOCITY:
         cfg = resolve(f"{robot}-Velocity-v1", "rcpo", {})
-        assert cfg.learner_params == torque.learner_params
+        assert cfg.learner_params == resolve(f"{robot}-Torque-v2", "rcpo", {}).learner_params, robot
         assert cfg.penalty_shape == "classic" and cfg.multiplier_learning_rate == pytest.approx(0.1 / 25)
+    assert resolve("Swimmer-Velocity-v1", "rcpo", {}).learner_params["gamma"] == 0.9999
 
 
 def test_suite_is_the_issue_s_design():
@@ -98,14 +100,3 @@ def test_suite_is_the_issue_s_design():
     for task in {c.task for c in suite.runs}:
         for algo in ("rcpo", "pid", "unconstrained"):
             assert len({c.seed for c in suite.runs if c.task == task and c.algo == algo}) >= 5
-
-
-def test_a_robots_own_learner_settings_go_with_it_to_its_velocity_task():
-    # tasks/hyperparams.toml: the velocity tasks run the robots' settings, a robot's own (Swimmer's rl-zoo recipe,
-    # adopted on Swimmer-Torque-v2 by round 3's rule) included.
-    from tasks.mujoco import ROBOTS
-
-    for robot in ROBOTS:
-        torque, velocity = tasks.get_spec(f"{robot}-Torque-v2"), tasks.get_spec(f"{robot}-Velocity-v1")
-        assert velocity.learner_params == torque.learner_params, robot
-    assert tasks.get_spec("Swimmer-Velocity-v1").learner_params["gamma"] == 0.9999
