@@ -151,22 +151,32 @@ def settled(env_steps, multiplier, fraction: float = SETTLE_FRACTION, tolerance:
     steps, times that span (`drift`); λ has settled when ``|drift| ≤ tolerance · |mean λ|`` there (a λ that stays
     at 0 throughout that span has settled too). Rows with a NaN λ are left out; fewer than 3 rows cannot settle.
     """
-    change, mean = drift(env_steps, multiplier, fraction)
-    return bool(np.isfinite(change) and abs(change) <= tolerance * abs(mean))
+    return within_tolerance(_relative(*drift(env_steps, multiplier, fraction)), tolerance)
+
+
+def within_tolerance(relative: float, tolerance: float = SETTLE_TOLERANCE) -> bool:
+    """The stopping rule on a relative drift (`relative_drift`): finite and of magnitude ≤ ``tolerance``."""
+    return bool(np.isfinite(relative) and abs(relative) <= tolerance)
+
+
+def _relative(change: float, mean: float) -> float:
+    """A `drift` over its mean's magnitude: 0 for no change at a mean of 0, NaN for no drift."""
+    if not np.isfinite(change):
+        return float("nan")
+    if mean:
+        return float(change / abs(mean))
+    return 0.0 if change == 0 else float("inf")
 
 
 def relative_drift(steps: np.ndarray, metrics: pd.DataFrame, label: str) -> float:
     """A learned λ's `drift` over the last quarter as a fraction of its mean there (the summary's column).
 
     0 for a λ at 0 throughout that span; NaN for a frozen multiplier or too few rows. `settled` holds when its
-    magnitude is ≤ `SETTLE_TOLERANCE`.
+    magnitude is ≤ `SETTLE_TOLERANCE` (`within_tolerance`).
     """
     if not learned(label) or "multiplier" not in metrics:
         return float("nan")
-    change, mean = drift(steps, metrics["multiplier"].to_numpy(dtype=np.float64))
-    if not np.isfinite(change):
-        return float("nan")
-    return float(change / abs(mean)) if mean else 0.0
+    return _relative(*drift(steps, metrics["multiplier"].to_numpy(dtype=np.float64)))
 
 
 def _auc(steps: np.ndarray, values: np.ndarray) -> float:

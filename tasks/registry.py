@@ -13,6 +13,7 @@ the env copy, the field and the value.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
 import functools
@@ -302,20 +303,30 @@ def is_tabular(task_id: str) -> bool:
     return hasattr(_load(get_spec(task_id).entry_point), "tabular_model")
 
 
-def hyperparameters(task_id: str, learner: str) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The run settings and learner hyperparameters of a task from ``tasks/hyperparams.toml`` (empty if absent).
-
-    Merge order: ``[defaults.<learner>.run]`` < the task's table < its ``[<task>.<learner>.run]`` table (run
-    settings), and ``[defaults.<learner>]`` < the task's ``[<task>.<learner>]`` table (learner hyperparameters).
-    """
+@functools.cache
+def _hyperparams_file() -> dict[str, Any]:
+    """``tasks/hyperparams.toml``, parsed once (every task's registration reads it)."""
     import tomllib
     from pathlib import Path
 
-    data = tomllib.loads((Path(__file__).with_name("hyperparams.toml")).read_text())
+    return tomllib.loads((Path(__file__).with_name("hyperparams.toml")).read_text())
+
+
+def hyperparameters(
+    task_id: str, learner: str, learner_from: str | None = None
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The run settings and learner hyperparameters of a task from ``tasks/hyperparams.toml`` (empty if absent).
+
+    Merge order: ``[defaults.<learner>.run]`` < the task's table < its ``[<task>.<learner>.run]`` table (run
+    settings), and ``[defaults.<learner>]`` < ``learner_from``'s ``[<task>.<learner>]`` table, when given (a task
+    that runs another's learner: a robot's velocity task takes its Torque-v2 task's) < the task's own.
+    """
+    data = _hyperparams_file()
     defaults = dict(data.get("defaults", {}).get(learner, {}))
     default_run = defaults.pop("run", {})
     table = data.get(task_id, {})
     learner_table = dict(table.get(learner, {}))
     learner_run = learner_table.pop("run", {})
+    inherited = {k: v for k, v in data.get(learner_from, {}).get(learner, {}).items() if k != "run"}
     run = {**default_run, **{k: v for k, v in table.items() if not isinstance(v, dict)}, **learner_run}
-    return run, {**defaults, **learner_table}
+    return copy.deepcopy(run), copy.deepcopy({**defaults, **inherited, **learner_table})  # the cache stays as read

@@ -20,7 +20,7 @@ import pandas as pd
 
 from baselines.registry import learned
 from benchmark import stats
-from benchmark.aggregate import SETTLE_FRACTION, SETTLE_TOLERANCE
+from benchmark.aggregate import SETTLE_FRACTION, SETTLE_TOLERANCE, within_tolerance
 from benchmark.methods import method_order
 from benchmark.report.tables import interval_text, md_header, md_row
 
@@ -71,9 +71,10 @@ def multiplier_table(curves: pd.DataFrame, summary: pd.DataFrame | None = None) 
     header += ["Ĵ_C final [95% CI]", "training return, final [95% CI]"]
     if with_length:
         header.append("episode length: first → shortest → final")
-    drifts = None
+    settled = None  # (task, limit, label) -> "k/n" seeds whose λ settled
     if summary is not None and "multiplier_drift" in summary and summary["multiplier_drift"].notna().any():
-        drifts = summary.set_index(["task", "limit", "label"])["multiplier_drift"]
+        drifts = summary.dropna(subset=["multiplier_drift"]).groupby(["task", "limit", "label"])["multiplier_drift"]
+        settled = {key: f"{sum(map(within_tolerance, d))}/{len(d)}" for key, d in drifts}
         header.append(f"λ settled (last-quarter drift within ±{SETTLE_TOLERANCE:.0%})")
     lines = md_header(header)
     keys = wide.index.droplevel(["seed", "env_steps"]).unique()
@@ -86,12 +87,10 @@ def multiplier_table(curves: pd.DataFrame, summary: pd.DataFrame | None = None) 
         if with_length:
             means = [seeds[k].mean() for k in ("first", "shortest", "last")]
             cells.append(" → ".join(f"{m:.4g}" for m in means) if np.isfinite(means).all() else "—")
-        if drifts is not None:
-            d = drifts.get((task, limit, label))
-            d = pd.Series([] if d is None else np.atleast_1d(d), dtype=np.float64).dropna()
-            cells.append(f"{int((d.abs() <= SETTLE_TOLERANCE).sum())}/{len(d)}" if len(d) else "—")
+        if settled is not None:
+            cells.append(settled.get((task, limit, label), "—"))
         lines.append(md_row(cells))
-    if drifts is not None:
+    if settled is not None:
         lines += [
             "",
             f"λ settled: the seeds whose λ passes the stopping rule written before the settling runs: over the last "

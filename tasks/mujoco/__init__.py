@@ -75,7 +75,7 @@ VELOCITY = {
 
 for robot, (threshold, planar, options, what) in VELOCITY.items():
     task_id = f"{robot}-Velocity-v1"
-    _run, _learner = hyperparameters(task_id, "ppo")
+    _run, _learner = hyperparameters(task_id, "ppo", learner_from=f"{robot}-Torque-v2")  # the robot's own PPO
     speed = "planar speed" if planar else "x velocity"
     register_task(
         TaskSpec(
