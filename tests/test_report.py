@@ -370,3 +370,23 @@ def test_the_settling_table_leaves_out_untrained_runs():
     labels = {r["label"] for r in found}
     assert found and not any(label.startswith("scripted") for label in labels)
     assert {"rcpo", "unconstrained", "fixed-10"} <= labels
+
+
+def test_the_tuning_budget_sums_each_method_over_every_tuning_folder():
+    """Two tuning folders' per-method counts, added by hand: rcpo 21 + 14, fixed 4 + 36 (the highway record)."""
+    from benchmark.report.assemble import tuning_budget
+
+    def record(methods):
+        return {"methods": {a: {"runs": n, "tasks": 1, "seeds": seeds} for a, (n, seeds) in methods.items()}}
+
+    provenance = {
+        "tuning": [
+            record({"rcpo": (21, [100, 101, 102]), "fixed": (4, [100])}),
+            record({"rcpo": (14, [100, 101, 102]), "fixed": (36, [100, 101, 102]), "unconstrained": (2, [101])}),
+        ]
+    }
+    line = tuning_budget(provenance)[0]
+    assert line.endswith(
+        "2 tuning folders (Protocol): fixed 40 (seeds 100–102), rcpo 35 (seeds 100–102), unconstrained 2 (seed 101)."
+    )
+    assert tuning_budget({"tuning": [{"algorithms": {"rcpo": 3}}]}) == []  # an old record: the report as it was

@@ -103,6 +103,34 @@ def protocol(result: ResultSet) -> list[str]:
     return lines
 
 
+def tuning_budget(provenance: dict) -> list[str]:
+    """The tuning runs per method summed over every tuning folder of the suite, printed beside the claims.
+
+    A claim that RCPO beats a baseline is only as fair as their tuning was equal: the per-folder counts are in the
+    protocol, this is their total per method (`benchmark.report.load.tuning_record`'s ``methods``). Records kept
+    before the per-method counts existed give nothing, so their reports stay as they were.
+    """
+    records = [t for t in provenance.get("tuning", []) if t.get("methods")]
+    if not records:
+        return []
+    totals: dict[str, dict] = {}
+    for t in records:
+        for algo, v in t["methods"].items():
+            total = totals.setdefault(algo, {"runs": 0, "seeds": set()})
+            total["runs"] += v["runs"]
+            total["seeds"].update(v["seeds"])
+    budget = ", ".join(
+        f"{algo} {v['runs']} (seed{'s' if len(v['seeds']) > 1 else ''} {_span(sorted(v['seeds']))})"
+        for algo, v in sorted(totals.items(), key=lambda kv: (-kv[1]["runs"], kv[0]))
+    )
+    folders = len(records)
+    return [
+        f"Tuning budget behind these claims: held-out runs per method over the suite's {folders} tuning "
+        f"folder{'s' if folders > 1 else ''} (Protocol): {budget}.",
+        "",
+    ]
+
+
 def _counts(frame: pd.DataFrame):
     counts = frame["label"].value_counts()
     return [(lab, int(counts[lab])) for lab in sorted(counts.index, key=method_order)]
@@ -208,7 +236,7 @@ def write_report(
     report += gallery.section(out)
     checked = claims.check(result.summary)
     if checked:
-        report += ["## The paper's claims against this data", "", *checked]
+        report += ["## The paper's claims against this data", "", *tuning_budget(result.provenance), *checked]
     report_path = out / "REPORT.md"
     report_path.write_text("\n".join(report).rstrip() + "\n")
     return [*data, md, tex, report_path, *figs]
