@@ -286,7 +286,9 @@ def train_dqn(
     q = QNetwork(env.n_states, obs_shape, n_actions, cfg.hidden, cfg.hidden_layers, cfg.split_q)
     target = QNetwork(env.n_states, obs_shape, n_actions, cfg.hidden, cfg.hidden_layers, cfg.split_q)
     target.load_state_dict(q.state_dict())
-    optimizer = torch.optim.Adam(q.parameters(), lr=cfg.lr)
+    # One multi-tensor kernel per step instead of a loop over the layers: the same numbers (tests/test_dqn.py),
+    # fewer Python calls in the one-gradient-step-per-env-step loop that dominates a run's time.
+    optimizer = torch.optim.Adam(q.parameters(), lr=cfg.lr, foreach=True)
     buffer = ReplayBuffer(cfg.buffer_size, obs_shape, np.int64 if env.n_states else np.float32, rng)
     n_vector_steps = max(1, steps // n_envs)
     decay_steps = max(1, int(cfg.eps_fraction * n_vector_steps))

@@ -113,6 +113,32 @@ def test_multiplier_waits_for_the_end_of_exploration():
     assert all(v == 0.0 for v in lam[:5]) and lam[-1] > 0
 
 
+def test_the_multi_tensor_adam_trains_to_the_same_network_as_the_per_layer_one(monkeypatch):
+    """The learner's Adam runs with ``foreach=True`` for speed: it must give the per-layer loop's numbers bit for bit,
+    or committed runs made before the change would no longer be what the code makes."""
+    cfg = DQNConfig(num_envs=2, learning_starts=4, batch_size=8, period=5, hidden=16, split_q=True)
+
+    def trained(foreach):
+        adam = torch.optim.Adam
+        monkeypatch.setattr(torch.optim, "Adam", lambda params, **kw: adam(params, **{**kw, "foreach": foreach}))
+        rows = []
+        q = train_dqn(
+            counter_vec(),
+            RCPOMultiplier(limit=0.5, learning_rate=0.1),
+            cfg,
+            steps=200,
+            seed=3,
+            constraint="sum",
+            log=rows.append,
+        )
+        monkeypatch.setattr(torch.optim, "Adam", adam)
+        return q.state_dict(), [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+    (fast, fast_rows), (loop, loop_rows) = trained(True), trained(False)
+    assert fast_rows == loop_rows and fast_rows[-1]["td_loss"] > 0
+    assert all(torch.equal(fast[k], loop[k]) for k in loop)
+
+
 @pytest.mark.slow
 def test_dqn_learns_the_unconstrained_optimum_of_the_mars_rover(tmp_path):
     from benchmark.config import resolve
