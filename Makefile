@@ -211,12 +211,15 @@ velocity-fidelity: $(STAMP) $(OMNISAFE_STAMP)
 peer-omnisafe: $(STAMP) $(OMNISAFE_STAMP)
 	$(PY) -m benchmark.peers.omnisafe --tasks $(PEER_TASKS) --algos $(PEER_ALGOS) --seeds $(PEER_SEEDS) \
 		--steps $(PEER_STEPS) $(if $(PEER_EPOCH),--steps-per-epoch $(PEER_EPOCH)) --out $(PEER_OUT)
-# The v2 robots (EnvPool) against v1 on another checkout's code, e.g. a worktree of main:
-# git worktree add --detach .cache/base main && make bench-baseline BASELINE=.cache/base
+# The v2 robots (EnvPool) against v1 on another checkout's code -> results/bench/baseline.txt; the robotics issue's
+# "cheaper first" is measured against the last commit before v2 (486ca00):
+# git worktree add --detach /tmp/base 486ca00 && make bench-baseline BASELINE=/tmp/base
 BASELINE ?= .cache/base
 bench-baseline: $(STAMP)
-	set -o pipefail; $(PY) -m benchmark.bench Hopper-Torque-v2 --baseline $(BASELINE) --baseline-task Hopper-Torque-v1 \
-		--steps 61440 --repetitions 3 2>&1 | grep -v -i -e deprecat -e "^$$"
+	@mkdir -p results/bench
+	set -o pipefail; { echo "baseline: $(BASELINE) at commit $$(git -C $(BASELINE) rev-parse --short HEAD)"; \
+		$(PY) -m benchmark.bench Hopper-Torque-v2 --baseline $(BASELINE) --baseline-task Hopper-Torque-v1 \
+		--steps 61440 --repetitions 5 2>&1 | grep -v -i -e deprecat -e "^$$"; } | tee results/bench/baseline.txt
 
 clean:
 	rm -rf .cache runs
