@@ -188,7 +188,8 @@ def test_speed_v2_is_v1_with_the_reward_unnormalised():
 
 
 def test_speed_v2_runs_the_collision_tuned_settings_at_the_reproduction_budget():
-    # tasks/hyperparams.toml says v2 changes no DQN or RCPO setting: only the budget and the mean constraint's shape.
+    # tasks/hyperparams.toml says v2 changes no DQN or RCPO setting, only the mean constraint's shape; both tasks
+    # train for the settling study's budget.
     collision, speed = tasks.get_spec("Highway-Collision-v1"), tasks.get_spec("Highway-Speed-v2")
     assert speed.learner_params == collision.learner_params
     changed = {
@@ -196,5 +197,5 @@ def test_speed_v2_runs_the_collision_tuned_settings_at_the_reproduction_budget()
         for k in set(speed.run_params) | set(collision.run_params)
         if speed.run_params.get(k) != collision.run_params.get(k)
     }
-    assert changed == {"steps", "penalty_shape"}
-    assert speed.run_params["steps"] == 150_000 and speed.run_params["penalty_shape"] == "centered"
+    assert changed == {"penalty_shape"} and speed.run_params["penalty_shape"] == "centered"
+    assert speed.run_params["steps"] == collision.run_params["steps"] == 150_000
