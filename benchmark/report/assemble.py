@@ -67,8 +67,7 @@ def protocol(result: ResultSet) -> list[str]:
     heads = {"tuning": "Tuning runs (the settings' record", "diagnostics": "Diagnostic runs (they chose no setting"}
     for kind, t in ((k, t) for k in heads for t in p.get(k, [])):
         per_task = "; ".join(
-            f"{task} {v['runs']} run{'s' if v['runs'] > 1 else ''} (seed{'s' if len(v['seeds']) > 1 else ''} "
-            f"{_span(v['seeds'])})"
+            f"{task} {v['runs']} run{'s' if v['runs'] > 1 else ''} ({_seeds(v['seeds'])})"
             for task, v in t["tasks"].items()
         )
         shared = (
@@ -80,8 +79,7 @@ def protocol(result: ResultSet) -> list[str]:
         # Records written before the per-algorithm counts were kept leave them out: their reports stay as they were.
         if t.get("methods"):
             budget = ", ".join(
-                f"{algo} {v['runs']} ({v['tasks']} task{'s' if v['tasks'] > 1 else ''}, "
-                f"seed{'s' if len(v['seeds']) > 1 else ''} {_span(v['seeds'])})"
+                f"{algo} {v['runs']} ({v['tasks']} task{'s' if v['tasks'] > 1 else ''}, {_seeds(v['seeds'])})"
                 for algo, v in t["methods"].items()
             )
             budget = f"; runs per method (tasks, seeds): {budget}"
@@ -120,7 +118,7 @@ def tuning_budget(provenance: dict) -> list[str]:
             total["runs"] += v["runs"]
             total["seeds"].update(v["seeds"])
     budget = ", ".join(
-        f"{algo} {v['runs']} (seed{'s' if len(v['seeds']) > 1 else ''} {_span(sorted(v['seeds']))})"
+        f"{algo} {v['runs']} ({_seeds(sorted(v['seeds']))})"
         for algo, v in sorted(totals.items(), key=lambda kv: (-kv[1]["runs"], kv[0]))
     )
     folders = len(records)
@@ -134,6 +132,11 @@ def tuning_budget(provenance: dict) -> list[str]:
 def _counts(frame: pd.DataFrame):
     counts = frame["label"].value_counts()
     return [(lab, int(counts[lab])) for lab in sorted(counts.index, key=method_order)]
+
+
+def _seeds(values) -> str:
+    """``seed 100`` or ``seeds 100–102`` (`_span`)."""
+    return f"seed{'s' if len(values) > 1 else ''} {_span(values)}"
 
 
 def _span(values) -> str:
