@@ -114,12 +114,13 @@ reproduce-mujoco: $(STAMP)
 	$(RCPO) report $(MUJOCO_OUT)/runs --suite $(MUJOCO_SUITE) --out $(MUJOCO_OUT) \
 		--title "MuJoCo torque-constraint reproduction (RCPO, Section 5.2), suite $(SUITE)"
 
-# Resumable across sessions and machines: the finished run folders are committed under results/highway/runs (no
-# weights), so a fresh clone continues the sweep; the report (tables, figures, REPORT.md) goes to results/highway/.
+# Resumable across sessions and machines: the finished run folders are committed under results/highway/runs, with
+# their DQN weights (model.pt: `rcpo-bench evaluate` and the gallery re-use them), so a fresh clone continues the
+# sweep; the report (tables, figures, REPORT.md) goes to results/highway/.
 reproduce-highway: $(STAMP)
 	$(RCPO) sweep benchmark/suites/highway.toml --workers $(WORKERS) --out results/highway/runs
 	$(RCPO) report results/highway/runs --suite benchmark/suites/highway.toml --out results/highway \
-		--title "Highway reproduction (RCPO on DQN, EnvPool's highway-fast)"
+		--title "Highway reproduction (RCPO on DQN, EnvPool's highway-fast), seed scheme 2, 150k steps"
 
 report-highway: $(STAMP)
 	$(RCPO) report results/highway

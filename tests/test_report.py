@@ -362,14 +362,14 @@ def test_the_committed_settling_study_regenerates(monkeypatch):
 
 
 def test_the_settling_table_leaves_out_untrained_runs():
-    # results/highway/runs holds the scripted drivers (an empty metrics.csv: nothing trained, no λ to judge).
+    # The speed calibration's runs hold the scripted drivers (an empty metrics.csv: nothing trained, no λ to judge).
     from benchmark.report import settle
 
-    runs = Path(__file__).resolve().parent.parent / "results" / "highway" / "runs"
+    runs = Path(__file__).resolve().parent.parent / "results" / "highway-tune-speed" / "runs"
     found = settle.rows(runs)
     labels = {r["label"] for r in found}
     assert found and not any(label.startswith("scripted") for label in labels)
-    assert {"rcpo", "unconstrained", "fixed-10"} <= labels
+    assert labels == {"rcpo-centered", "unconstrained"}
 
 
 def test_the_tuning_budget_sums_each_method_over_every_tuning_folder():

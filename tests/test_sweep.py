@@ -394,44 +394,89 @@ def test_a_table_may_name_its_own_seeds_and_a_variant(tmp_path):
         load_suite(path)
 
 
+HIGHWAY_TUNING = (
+    "results/highway-tune/runs",
+    "results/highway-settle/runs",
+    "results/highway-tune-fixed/runs",
+    "results/highway-tune-speed/runs",
+)
+
+
 def test_highway_tuning_runs_are_held_out():
-    """Highway tuning on one task with seeds never reported; no reported or committed run shares a config hash."""
-    tune = load_suite(SUITES[0].parent / "highway-tune.toml")
-    assert {c.task for c in tune.runs} == {"Highway-Collision-v1"} and min(c.seed for c in tune.runs) >= 100
-    tuned = {c.config_hash for c in tune.runs}
+    """Highway tuning on held-out seeds only; no reported or committed run shares a config hash or a seed with one."""
     from benchmark.store import scan
 
-    def hashes(folder):
-        return {s.manifest["config_hash"] for s in scan(ROOT / "results" / folder / "runs")}
-
-    tuned |= hashes("highway-tune")
-    reported = load_suite(SUITES[0].parent / "highway.toml").runs
+    suites = SUITES[0].parent
+    tune = [
+        c
+        for name in ("highway-tune", "highway-settle", "highway-tune-fixed")
+        for c in load_suite(suites / f"{name}.toml").runs
+    ]
+    assert {c.task for c in tune} == {"Highway-Collision-v1"} and min(c.seed for c in tune) >= 100
+    tuned = {c.config_hash for c in tune} | {c.config_hash for c in load_suite(suites / "highway-tune-speed.toml").runs}
+    for folder in HIGHWAY_TUNING:
+        tuned |= {s.manifest["config_hash"] for s in scan(ROOT / folder)}
+    reported = load_suite(suites / "highway.toml").runs
     assert not tuned & {c.config_hash for c in reported} and max(c.seed for c in reported) < 100
-    assert not tuned & hashes("highway")
+    committed = ROOT / "results" / "highway" / "runs"
+    assert not tuned & {s.manifest["config_hash"] for s in scan(committed)}
+
+
+def tuned_fixed_grid(summary: pd.DataFrame, alpha: float = 0.1) -> list[float]:
+    """highway-tune-fixed.toml's adoption rule, applied to its runs: the value with the highest mean return among
+    those whose final crash rate is <= α on every seed, its two neighbours on the grid, and 1, 10, 100."""
+    fixed = summary[summary["algo"] == "fixed"]
+    grid = sorted(fixed["penalty"].unique())
+    by = fixed.groupby("penalty")
+    eligible = by.filter(lambda g: len(g) == 3 and (g["final_constraint"] <= alpha).all())
+    best = eligible.groupby("penalty")["final_return"].mean().idxmax()
+    i = grid.index(best)
+    return sorted({*grid[max(i - 1, 0) : i + 2], 1.0, 10.0, 100.0})
 
 
 def test_the_highway_suite_is_the_issue_protocol():
-    """Both tasks × (RCPO, unconstrained, a log grid of >= 4 fixed penalties) × >= 5 seeds, one setting for both;
-    beside them the untrained reference drivers, always-slower among them."""
-    suite = load_suite(SUITES[0].parent / "highway.toml")
-    assert {c.task for c in suite.runs} == {"Highway-Collision-v1", "Highway-Speed-v1"}
-    assert len({c.seed for c in suite.runs}) >= 5
-    fixed = sorted({c.penalty for c in suite.runs if c.algo == "fixed"})
-    assert len(fixed) >= 4 and len({round(b / a, 6) for a, b in itertools.pairwise(fixed)}) <= 2  # log-spaced
+    """Issue 36.3: both tasks (Collision, and Speed-v2, the one that binds) × (RCPO, unconstrained, fixed penalties)
+    × >= 5 seeds on seed scheme 2 at 150k, one DQN/RCPO setting for both; Collision's fixed grid is the tuning
+    rule's outcome on the committed tuning runs, Speed-v2's brackets RCPO's calibration λ; the untrained reference
+    drivers beside them; every tuning folder named, none sharing a run with the suite."""
+    from benchmark.report.load import tuning_record
+
+    suites = SUITES[0].parent
+    suite = load_suite(suites / "highway.toml")
+    assert {c.task for c in suite.runs} == {"Highway-Collision-v1", "Highway-Speed-v2"}
+    assert {c.seed for c in suite.runs} == set(range(5)) and {c.seed_scheme for c in suite.runs} == {2}
     assert {c.algo for c in suite.runs} == {"rcpo", "fixed", "unconstrained", "scripted"}
-    assert {c.label for c in suite.runs if c.algo == "scripted"} == {"scripted-slower", "scripted-gap"}
+    assert not any(c.variant for c in suite.runs), "one RCPO row, the setting chosen before the sweep"
     trained = [c for c in suite.runs if c.algo != "scripted"]
-    settings = {(c.steps, c.multiplier_lr, tuple(sorted(c.learner_params.items()))) for c in trained}
+    settings = {(c.steps, c.multiplier_lr, c.limit_margin, tuple(sorted(c.learner_params.items()))) for c in trained}
     assert len(settings) == 1, "the same DQN and RCPO settings on both tasks"
-    assert {c.limit_margin for c in trained if c.label == "rcpo"} == {0.5}
-    # The follow-up RCPO setting differs from the first in its margin only, on seeds no other run uses.
-    follow = [c for c in suite.runs if c.variant]
-    assert {c.label for c in follow} == {"rcpo-margin0.7"} and {c.limit_margin for c in follow} == {0.7}
-    assert not {c.seed for c in follow} & {c.seed for c in suite.runs if not c.variant}
+    assert next(iter(settings))[:3] == (150_000, 0.1, 0.5)
+    assert {(c.task, c.penalty_shape) for c in trained} == {
+        ("Highway-Collision-v1", "classic"),
+        ("Highway-Speed-v2", "centered"),
+    }
     assert len({c.eval_episodes for c in suite.runs}) == 1, "the references are scored on as many episodes"
-    # Each task's penalty is its constraint's Lagrangian (a mean constraint's is r − λ·(c − α)).
-    shapes = {(c.task, c.penalty_shape) for c in trained}
-    assert shapes == {("Highway-Collision-v1", "classic"), ("Highway-Speed-v1", "lagrangian")}
+    for task in ("Highway-Collision-v1", "Highway-Speed-v2"):
+        labels = {c.label for c in suite.runs if c.task == task and c.algo == "scripted"}
+        assert labels == {"scripted-slower", "scripted-gap"}
+
+    def grid(task):
+        return sorted({c.penalty for c in suite.runs if c.algo == "fixed" and c.task == task})
+
+    tuning = pd.read_csv(ROOT / "results" / "highway-tune-fixed" / "summary.csv")
+    complete = len(load_suite(suites / "highway-tune-fixed.toml").runs)
+    assert len(tuning) == complete, "the grid is chosen from the complete tuning sweep"
+    assert grid("Highway-Collision-v1") == tuned_fixed_grid(tuning)
+    speed = pd.read_csv(ROOT / "results" / "highway-tune-speed" / "summary.csv")
+    lam = speed.loc[speed["algo"] == "rcpo", "final_multiplier"]
+    values = grid("Highway-Speed-v2")
+    assert len(values) == 4 and len({round(b / a, 2) for a, b in itertools.pairwise(values)}) == 1
+    assert round(values[1] / values[0], 2) == round(10**0.5, 2)
+    assert values[1] < lam.min() and lam.max() < values[2], "two values below RCPO's calibration λ, two above"
+    assert suite.tuning == HIGHWAY_TUNING
+    for folder in suite.tuning:
+        record = tuning_record(folder, suite.runs)
+        assert record["shared_hashes"] == record["shared_seeds"] == 0, folder
 
 
 def test_the_report_lists_the_tuning_runs_and_their_overlap_with_the_suite(tmp_path):
@@ -440,7 +485,6 @@ def test_the_report_lists_the_tuning_runs_and_their_overlap_with_the_suite(tmp_p
 
     suites = SUITES[0].parent
     reported = load_suite(suites / "highway.toml")
-    assert reported.tuning == ("results/highway-tune/runs",)
     record = tuning_record("results/highway-tune/runs", reported.runs)
     assert (
         set(record["tasks"]) == {"Highway-Collision-v1"}
