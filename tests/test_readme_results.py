@@ -48,6 +48,18 @@ def test_results_block_refuses_an_edited_summary(tmp_path):
         readme.results_block(tmp_path)
 
 
+def test_a_report_of_part_of_its_suite_is_marked_interim_in_the_readme():
+    """The caption says how many of the suite's runs a report covers when a sweep is still under way, and nothing
+    when it covers them all (the reference: 15 of 15)."""
+    summary = readme.committed_summary(ROOT / "results" / "reference")
+    domain = readme.DOMAINS[-1]
+    complete = {"suite": "compare-ci", "runs": 15, "suite_runs": 15}
+    assert not readme.domain_table(domain, summary, complete)[2].startswith("**Interim")
+    assert not readme.domain_table(domain, summary)[2].startswith("**Interim")
+    caption = readme.domain_table(domain, summary, {**complete, "runs": 9})[2]
+    assert caption.startswith("**Interim: 9 of its suite's 15 runs.** [`results/reference/REPORT.md`]")
+
+
 def test_results_block_cells_are_the_method_rows_of_the_summary(tmp_path):
     """The reference table by hand: one row per method, each limit's exact J_C with its mark, then its gap."""
     from benchmark.methods import MARKS, groups, method_rows

@@ -103,8 +103,13 @@ def _seed_counts(shown: list[list[MethodRow]]) -> str:
     return "seeds n per method: " + ", ".join(f"{k} {'/'.join(map(str, sorted(v)))}" for k, v in counts.items())
 
 
-def domain_table(domain: Domain, summary: pd.DataFrame) -> list[str]:
-    """The Markdown lines of one domain: its heading, a caption computed from its data, the table."""
+def domain_table(domain: Domain, summary: pd.DataFrame, provenance: dict | None = None) -> list[str]:
+    """The Markdown lines of one domain: its heading, a caption computed from its data, the table.
+
+    A report that covers only part of its suite (``provenance``'s ``runs`` below its ``suite_runs``: a sweep still
+    under way) is marked interim in the caption, as its REPORT.md is under its title.
+    """
+    provenance = provenance or {}
     tables = [(task, limit, method_rows(g)) for task, limit, g in groups(summary)]
     keep = domain.methods
     shown = [[r for r in rows if keep is None or r.label in keep] for *_, rows in tables]
@@ -113,8 +118,10 @@ def domain_table(domain: Domain, summary: pd.DataFrame) -> list[str]:
     below = any(r.below_do_nothing for rows in shown for r in rows)
     trained = summary.loc[summary["env_steps"] > 0, "env_steps"]
     report = f"results/{domain.folder}/REPORT.md"
+    runs, total = provenance.get("runs"), provenance.get("suite_runs")
+    interim = f"**Interim: {runs} of its suite's {total} runs.** " if provenance.get("suite") and runs != total else ""
     caption = (
-        f"[`{report}`]({report}), reproduced by `{domain.make}`: {summary['config_hash'].nunique()} runs, "
+        f"{interim}[`{report}`]({report}), reproduced by `{domain.make}`: {summary['config_hash'].nunique()} runs, "
         f"{', '.join(f'{b:,}' for b in sorted(trained.unique()))} env steps per trained run, "
         f"{_seed_counts(shown)}; the {'gap' if tabular else 'return'} in bold: the best feasible method (✓, highest "
         f"mean {'exact J_R' if tabular else 'return'}) where it is shown"
@@ -156,7 +163,7 @@ def results_block(root: Path = ROOT) -> list[str]:
     for domain in DOMAINS:
         folder = root / "results" / domain.folder
         if (folder / "summary.csv").exists():
-            lines += domain_table(domain, committed_summary(folder))
+            lines += domain_table(domain, committed_summary(folder), aggregate.read_provenance(folder))
     return lines
 
 
