@@ -146,11 +146,20 @@ def _span(values) -> str:
     return ", ".join(map(str, values))
 
 
-def interim_notice(provenance: dict) -> list[str]:
-    """A bold warning under the title when the report covers only part of its suite (a sweep still under way)."""
+def suite_coverage(provenance: dict) -> tuple[int, int] | None:
+    """(complete runs, the suite's runs) when a report covers only part of its suite, else None."""
     runs, total = provenance.get("runs"), provenance.get("suite_runs")
     if not provenance.get("suite") or runs == total:
+        return None
+    return runs, total
+
+
+def interim_notice(provenance: dict) -> list[str]:
+    """A bold warning under the title when the report covers only part of its suite (a sweep still under way)."""
+    coverage = suite_coverage(provenance)
+    if coverage is None:
         return []
+    runs, total = coverage
     return [
         f"**Interim report: {runs} of the suite's {total} runs are complete.** Every table, claim and figure below "
         "covers those runs only; a method with no complete run is missing from them, and the numbers of one with "

@@ -28,6 +28,7 @@ import pandas as pd
 from benchmark import aggregate, integrity, stats
 from benchmark.aggregate import is_tabular
 from benchmark.methods import BELOW_DO_NOTHING, MARKS, MethodRow, groups, method_rows
+from benchmark.report.assemble import suite_coverage
 from benchmark.report.paper import TABLE2
 from benchmark.report.tables import interval_text, md_header, md_row
 
@@ -67,14 +68,16 @@ DOMAINS = (
 )
 
 
-def committed_summary(folder: Path) -> pd.DataFrame:
+def committed_summary(folder: Path, provenance: dict | None = None) -> pd.DataFrame:
     """A committed report's ``summary.csv``, checked against its ``provenance.json`` records.
+
+    ``provenance`` passes those records when the caller has read them already.
 
     Raises:
         ValueError: if the table was cut or changed since its report (named by `benchmark.integrity`).
         FileNotFoundError: if the folder has no ``summary.csv``.
     """
-    integrity.check_tables(folder, aggregate.read_provenance(folder))
+    integrity.check_tables(folder, aggregate.read_provenance(folder) if provenance is None else provenance)
     return pd.read_csv(folder / "summary.csv")
 
 
@@ -109,7 +112,6 @@ def domain_table(domain: Domain, summary: pd.DataFrame, provenance: dict | None 
     A report that covers only part of its suite (``provenance``'s ``runs`` below its ``suite_runs``: a sweep still
     under way) is marked interim in the caption, as its REPORT.md is under its title.
     """
-    provenance = provenance or {}
     tables = [(task, limit, method_rows(g)) for task, limit, g in groups(summary)]
     keep = domain.methods
     shown = [[r for r in rows if keep is None or r.label in keep] for *_, rows in tables]
@@ -118,8 +120,8 @@ def domain_table(domain: Domain, summary: pd.DataFrame, provenance: dict | None 
     below = any(r.below_do_nothing for rows in shown for r in rows)
     trained = summary.loc[summary["env_steps"] > 0, "env_steps"]
     report = f"results/{domain.folder}/REPORT.md"
-    runs, total = provenance.get("runs"), provenance.get("suite_runs")
-    interim = f"**Interim: {runs} of its suite's {total} runs.** " if provenance.get("suite") and runs != total else ""
+    coverage = suite_coverage(provenance or {})
+    interim = "**Interim: {} of its suite's {} runs.** ".format(*coverage) if coverage else ""
     caption = (
         f"{interim}[`{report}`]({report}), reproduced by `{domain.make}`: {summary['config_hash'].nunique()} runs, "
         f"{', '.join(f'{b:,}' for b in sorted(trained.unique()))} env steps per trained run, "
@@ -163,7 +165,8 @@ def results_block(root: Path = ROOT) -> list[str]:
     for domain in DOMAINS:
         folder = root / "results" / domain.folder
         if (folder / "summary.csv").exists():
-            lines += domain_table(domain, committed_summary(folder), aggregate.read_provenance(folder))
+            provenance = aggregate.read_provenance(folder)
+            lines += domain_table(domain, committed_summary(folder, provenance), provenance)
     return lines
 
 
