@@ -12,7 +12,7 @@ Per task (its rows at every limit):
 4. `no_fixed_penalty_fits` by limit: no fixed penalty fits every limit of the task.
 
 Across tasks that share fixed penalties (the robotics experiment, Section 5.2), once per `Protocol`:
-5. `feasible_on_every_task`: RCPO, with one setting, ends feasible on every task.
+5. `feasible_on_every_task`: RCPO ends feasible on every task (each with the suite's RCPO setting for it).
 6. `no_fixed_penalty_fits` by task: no fixed penalty fits every task.
 7. `against_best_fixed_penalty`: RCPO's return against each task's best feasible fixed penalty (a comparison, no
    verdict).
@@ -354,7 +354,11 @@ def no_fixed_penalty_fits(s: pd.DataFrame, by: str, protocol: Protocol = STOCHAS
 
 
 def feasible_on_every_task(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, label: str = "rcpo") -> Claim:
-    """Claim 5: RCPO (``label``), with one setting, ends feasible (✓) on every task; ✗ on one refutes, ~ leaves open."""
+    """Claim 5: RCPO (``label``) ends feasible (✓) on every task; ✗ on one refutes, ~ leaves it open.
+
+    Each task runs the suite's RCPO setting for it, which may differ by task when held-out tuning on that task chose
+    it (the report's Protocol names the suite and its tuning folders).
+    """
     parts, verdicts, feasible = [], [], 0
     tasks = sorted(s["task"].unique())
     for task in tasks:
@@ -368,8 +372,8 @@ def feasible_on_every_task(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, lab
         parts.append(f"{task} {''.join(MARKS[m] for m in marks)}")
     return Claim(
         5,
-        f"{_name(label)}, with one setting, ends feasible on every task",
-        "✓ / ✗ / ~ as in the tables",
+        f"{_name(label)} ends feasible on every task",
+        "✓ / ✗ / ~ as in the tables; each task with the suite's RCPO setting for it",
         _all(verdicts),
         [f"feasible (✓) on {feasible} of {len(tasks)} tasks: " + ", ".join(parts)],
     )

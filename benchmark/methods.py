@@ -63,6 +63,17 @@ class MethodRow:
 
 
 DO_NOTHING = "do-nothing"
+# RCPO's own row, without a named variant: ``rcpo``, or ``rcpo-centered`` where RCPO trains on the centred penalty
+# (`baselines.multipliers.Algorithm.label`); the paper's RCPO row and a gallery's RCPO panel are that row.
+RCPO_ROWS = ("rcpo", "rcpo-centered")
+
+
+def rcpo_row(labels) -> str | None:
+    """The label of RCPO's own row among ``labels`` (`RCPO_ROWS`, ``rcpo`` first); None when it has none."""
+    labels = set(labels)
+    return next((lab for lab in RCPO_ROWS if lab in labels), None)
+
+
 BELOW_DO_NOTHING = "↓"
 
 

@@ -275,8 +275,8 @@ def test_variant_claims_across_tasks_name_the_variant():
     stochastic = lines[lines.index(claims.STOCHASTIC.heading) : lines.index(claims.MEAN_ACTION.heading)]
     numbered = [(line.split(".")[0], line.split("*")[1]) for line in stochastic if line[:1].isdigit()]
     assert numbered == [
-        ("5", "RCPO, with one setting, ends feasible on every task"),
-        ("5", "RCPO (rcpo-x), with one setting, ends feasible on every task"),
+        ("5", "RCPO ends feasible on every task"),
+        ("5", "RCPO (rcpo-x) ends feasible on every task"),
         ("6", "No single fixed penalty fits every task"),
         ("7", "RCPO's return against the best feasible fixed penalty of each task"),
         ("7", "RCPO (rcpo-x)'s return against the best feasible fixed penalty of each task"),

@@ -9,7 +9,7 @@ import torch
 
 from benchmark.config import recorded_config
 from benchmark.store import inspect_run
-from tests.conftest import cli
+from tests.conftest import ROOT, cli
 
 PPO_TASK = "Hopper-Torque-v1"
 PPO_SETTINGS = ("steps=4096", "num_envs=8", "num_steps_per_env=64", "num_learning_epochs=2", "num_mini_batches=2")
@@ -54,6 +54,18 @@ def test_a_run_rescored_from_its_weights_is_identical(made, request, tmp_path):
     result = cli("evaluate", str(run), "--out", str(out))
     assert (result.returncode, result.stdout) == (0, "identical\n"), result.stderr
     assert out.read_bytes() == (run / "eval.csv").read_bytes()
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize("name", ["highway", "mujoco"])
+def test_a_committed_reproduction_run_rescores_from_its_committed_weights(name, tmp_path):
+    """A reproduction's committed run folders keep their final policy, so a reader re-scores one without training."""
+    runs = sorted(p.parent for p in (ROOT / "results" / name / "runs").rglob("model.pt"))
+    if not runs:
+        pytest.skip(f"results/{name}/runs holds no committed run with weights yet")
+    result = cli("evaluate", str(runs[0]), "--out", str(tmp_path / "eval.csv"))
+    assert (result.returncode, result.stdout) == (0, "identical\n"), result.stderr
+    assert (tmp_path / "eval.csv").read_bytes() == (runs[0] / "eval.csv").read_bytes()
 
 
 @pytest.mark.e2e

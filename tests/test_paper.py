@@ -72,6 +72,22 @@ def test_side_by_side_by_hand():
     assert paper.side_by_side(s.assign(task="Toy-A-v0")) == []  # no robot of the paper's: no section
 
 
+def test_the_paper_s_rcpo_row_pairs_with_our_centred_rcpo_when_that_is_our_rcpo():
+    """Where RCPO trains on the centred penalty (label ``rcpo-centered``) the paper's RCPO cells sit on that row, and
+    the ablation ``rcpo-lagrangian`` follows it without the paper's numbers."""
+    s = pd.DataFrame(
+        _hopper("rcpo-lagrangian", [700.0] * 3, [0.3] * 3, [800.0] * 3)
+        + _hopper("rcpo-centered", [1000.0] * 3, [0.2] * 3, [1500.0] * 3),
+        columns=[*SUMMARY_COLUMNS],
+    )
+    lines = paper.side_by_side(s)
+    rows = [line for line in lines if line.startswith("| rcpo")]
+    assert rows == [
+        "| rcpo-centered | 26 | 20 [20, 20] | 1138.5 | 1000 [1000, 1000] | 1500 [1500, 1500] | 3 |",
+        "| rcpo-lagrangian | — | 30 [30, 30] | — | 700 [700, 700] | 800 [800, 800] | 3 |",
+    ]
+
+
 def test_floors_are_the_issue_s_rounding_of_0_8_times_the_paper():
     for robot, floor in paper.FLOORS.items():
         assert abs(floor - 0.8 * paper.TABLE2[robot]["unconstrained"][1]) <= 0.01 * floor, robot

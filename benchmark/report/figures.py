@@ -15,7 +15,7 @@ import numpy as np
 from baselines.registry import learned
 from benchmark import stats
 from benchmark.aggregate import column_name, constraint_column, return_column
-from benchmark.methods import method_order
+from benchmark.methods import RCPO_ROWS, method_order
 from benchmark.report.load import ResultSet
 
 
@@ -37,7 +37,9 @@ def _style(label: str, fixed_labels: list[str]):
 
     named = {
         "rcpo": ("tab:blue", 2.0, "*"),
+        "rcpo-centered": ("tab:blue", 2.0, "*"),  # RCPO's own row under the centred penalty (RCPO_ROWS)
         "pid": ("tab:orange", 1.8, "P"),
+        "pid-centered": ("tab:orange", 1.8, "P"),
         "lagrange": ("tab:red", 1.6, "D"),
         "unconstrained": ("k", 1.2, "s"),
         "do-nothing": ("0.5", 1.2, "X"),
@@ -183,7 +185,7 @@ def _pareto_figure(plt, task, limits, t, fixed, result, logscale, out) -> list[P
                 yerr=[[y.estimate - y.low], [y.high - y.estimate]],
                 fmt=marker,
                 color=color,
-                ms=11 if label == "rcpo" else 6,
+                ms=11 if label in RCPO_ROWS else 6,
                 capsize=2,
                 label=(label if not label.startswith("fixed-") else f"fixed λ = {label.split('-', 1)[1]}")
                 + f" (n = {x.n})",

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from benchmark.aggregate import return_column
-from benchmark.methods import groups, method_rows
+from benchmark.methods import groups, method_rows, rcpo_row
 
 FOLDER = "gallery"
 INDEX = "gallery.json"
@@ -46,7 +46,7 @@ def picks(summary: pd.DataFrame) -> list[dict]:
         rows = method_rows(group)
         fixed = [r for r in rows if r.label.startswith("fixed-") and r.mark == "feasible"]
         labels = {
-            "rcpo": "rcpo",
+            "rcpo": rcpo_row(group["label"]),
             "best feasible fixed penalty": max(fixed, key=lambda r: r.ret.estimate).label if fixed else None,
             "unconstrained": "unconstrained",
         }

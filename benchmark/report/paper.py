@@ -1,9 +1,10 @@
 """The paper's own numbers beside ours, cell by cell: RCPO's Table 2 (Tessler et al. 2019, Section 5.2).
 
 The paper's table gives, per robot and method, the average torque as a percentage of the maximum and the reward,
-after 1M samples, under "torque < 25%". Our ``<Robot>-Torque-v1`` tasks measure the same torque fraction (the
-per-step cost) against α = 0.25. The rows map onto our methods as λ = 0 → ``unconstrained``, λ = 0.00001, 0.1 and
-100 → ``fixed-1e-05``, ``fixed-0.1`` and ``fixed-100`` (the paper's shaping ``r − λ·c``) and RCPO → ``rcpo``.
+after 1M samples, under "torque < 25%". Our ``<Robot>-Torque-v1`` tasks (``-v2`` on EnvPool) measure the same
+torque fraction (the per-step cost) against α = 0.25. The rows map onto our methods as λ = 0 → ``unconstrained``,
+λ = 0.00001, 0.1 and 100 → ``fixed-1e-05``, ``fixed-0.1`` and ``fixed-100`` (the paper's shaping ``r − λ·c``) and
+RCPO → our RCPO row (``rcpo``, or ``rcpo-centered`` with the centred penalty).
 
 What differs, and is said beside the table: the paper reports *online* performance (during training) on gym v2
 robots whose reward includes a control cost; ours are the final policy's evaluation episodes on v5 robots without
@@ -18,6 +19,7 @@ import re
 import pandas as pd
 
 from benchmark import stats
+from benchmark.methods import rcpo_row
 from benchmark.report.tables import interval_text, md_header, md_row
 
 # The paper's Table 2: robot -> method label -> (torque %, reward).
@@ -109,14 +111,18 @@ def _at_paper_limit(summary: pd.DataFrame, label: str | None = None) -> tuple[pd
 def _rows(paper_rows: dict, labels: set[str]) -> list[tuple[str, tuple[float, float] | None]]:
     """The rows of one robot's table: the paper's in its order, then ours it has no number for (None).
 
-    Each RCPO variant of ours (``rcpo-margin0.3``) follows ``rcpo`` and do-nothing comes last, so a follow-up row
-    and the reference stand beside the paper's RCPO.
+    The paper's RCPO cells go on our RCPO row (`benchmark.methods.rcpo_row`: ``rcpo``, or ``rcpo-centered`` where
+    RCPO trains on the centred penalty); each other RCPO row of ours (a variant, the ``rcpo-lagrangian`` ablation)
+    follows it and do-nothing comes last, so they and the reference stand beside the paper's RCPO.
     """
     out: list[tuple[str, tuple[float, float] | None]] = []
     for label, cells in paper_rows.items():
-        out.append((label, cells))
-        if label == "rcpo":
-            out += [(v, None) for v in sorted(labels) if v.startswith("rcpo-")]
+        if label != "rcpo":
+            out.append((label, cells))
+            continue
+        ours = rcpo_row(labels) or "rcpo"
+        out.append((ours, cells))
+        out += [(v, None) for v in sorted(labels) if v.startswith("rcpo-") and v != ours]
     return out + [("do-nothing", None)] * ("do-nothing" in labels)
 
 
