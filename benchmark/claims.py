@@ -38,7 +38,7 @@ import scipy.stats
 
 from benchmark import stats
 from benchmark.aggregate import column_name, has_deterministic, return_column
-from benchmark.methods import FIXED_LABEL, MARKS, MethodRow, groups, method_order, method_rows
+from benchmark.methods import FIXED_LABEL, MARKS, MethodRow, groups, method_order, method_rows, rcpo_row
 
 SIGNIFICANCE = 0.05
 VERDICTS = {True: "supported", False: "not supported", None: "inconclusive"}
@@ -126,9 +126,10 @@ def _censored_steps(frame: pd.DataFrame, label: str) -> np.ndarray:
 
 
 def rcpo_labels(frame: pd.DataFrame) -> list[str]:
-    """The RCPO rows of ``frame``: ``rcpo`` first (when present), then its named variants (``rcpo-margin0.7``)."""
+    """The RCPO rows of ``frame``: RCPO's own row first (`benchmark.methods.rcpo_row`), then its variants, sorted."""
     labels = set(frame.loc[frame["algo"] == "rcpo", "label"])
-    return sorted(labels, key=lambda lab: (lab != "rcpo", lab))
+    main = rcpo_row(labels)
+    return sorted(labels, key=lambda lab: (lab != main, lab))
 
 
 def _everywhere(frame: pd.DataFrame, label: str) -> bool:

@@ -37,15 +37,14 @@ def _style(label: str, fixed_labels: list[str]):
 
     named = {
         "rcpo": ("tab:blue", 2.0, "*"),
-        "rcpo-centered": ("tab:blue", 2.0, "*"),  # RCPO's own row under the centred penalty (RCPO_ROWS)
         "pid": ("tab:orange", 1.8, "P"),
-        "pid-centered": ("tab:orange", 1.8, "P"),
         "lagrange": ("tab:red", 1.6, "D"),
         "unconstrained": ("k", 1.2, "s"),
         "do-nothing": ("0.5", 1.2, "X"),
     }
-    if label in named:
-        return named[label]
+    base = label.removesuffix("-centered")  # a learned rule on the centred penalty is the same method: its style
+    if base in named:
+        return named[base]
     if learned(label):  # a named variant of a learned rule (rcpo-margin0.7): its own colour, stable across reports
         return (["tab:cyan", "tab:purple", "tab:brown", "tab:olive"][zlib.crc32(label.encode()) % 4], 1.8, "p")
     if label.startswith("scripted-"):  # reference drivers: grey, a marker per policy name (stable across reports)
