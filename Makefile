@@ -103,7 +103,8 @@ report-gridworld: $(STAMP)
 	$(RCPO) report results/gridworld
 
 # SUITE=full (the paper's scale: 1M steps, 5 seeds) -> results/mujoco/, its finished run folders committed under
-# results/mujoco/runs (no weights), so a fresh clone resumes the sweep; SUITE=lite (300k steps, 3 seeds, a quick look)
+# results/mujoco/runs with their final policy weights (`rcpo-bench evaluate` re-scores them), so a fresh clone resumes
+# the sweep; SUITE=lite (300k steps, 3 seeds, a quick look)
 # -> results/mujoco-lite/ (not committed).
 SUITE ?= lite
 MUJOCO_SUITE = benchmark/suites/$(if $(filter full,$(SUITE)),mujoco,mujoco-$(SUITE)).toml

@@ -452,7 +452,7 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("verify", help="re-make a committed run with this checkout; exit 1 if a value differs")
     v.add_argument("run", type=Path, help="a run folder (holding manifest.json, metrics.csv, eval.csv)")
     v.add_argument("--out", type=Path, help="where to re-make it (default: a new temporary folder)")
-    v.add_argument("--record", type=Path, help="append the outcome to this CSV (e.g. results/mujoco/verified.csv)")
+    v.add_argument("--record", type=Path, help="append the outcome to this CSV (e.g. <result set>/verified.csv)")
     v.set_defaults(fn=cmd_verify)
     e = sub.add_parser("evaluate", help="re-score a run from its weights, without training; exit 1 if eval.csv differs")
     e.add_argument("run", type=Path, help="a complete run folder with its weights (model.pt)")

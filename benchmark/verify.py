@@ -134,7 +134,7 @@ def record(path: Path, run: Path, committed: dict[str, Any], remade: dict[str, A
     """Append one verification to the CSV ``path`` (written with its header when new), so a report can cite it.
 
     Args:
-        path: the record file, e.g. ``results/mujoco/verified.csv``.
+        path: the record file, e.g. ``<result set>/verified.csv``, committed beside the runs it vouches for.
         run: the committed run folder, as given.
         committed: the committed run's manifest.
         remade: the re-made run's manifest (its commit and dirty flag say what code re-made it).

@@ -9,9 +9,6 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-# The platform string of the AVX2-only AMD EPYC VM that made some committed robot runs (docs/results-store.md,
-# "Runs made over several commits or machines").
-AVX2_VM = "-v2771-"
 # PYTHONDONTWRITEBYTECODE=1 on this machine: no bytecode is cached and every CLI subprocess recompiles torch (~10 s).
 # Subprocesses write it into a cache folder of the repo instead (as `make` does for the test process itself).
 os.environ.pop("PYTHONDONTWRITEBYTECODE", None)

@@ -4,10 +4,8 @@ Each committed report rebuilding byte for byte from its own tables is `tests/tes
 from those reports. No test reads the prose around them.
 """
 
-import json
 import shutil
 
-import numpy as np
 import pytest
 
 from benchmark.report import readme
@@ -79,18 +77,3 @@ def test_results_block_cells_are_the_method_rows_of_the_summary(tmp_path):
             assert constraint == f"{interval_text(r.constraint)} {MARKS[r.mark]}"
             assert gap.strip("*") == interval_text(r.gap, percent=True)
             assert gap.startswith("**") == r.best
-
-
-def test_robot_follow_up_row_met_its_adoption_rule_on_the_tuning_runs():
-    """docs/mujoco.md says `rcpo-margin0.3` was adopted by a rule written before its runs: torque ≤ α on every
-    held-out seed and a mean return of at least 0.8 × the margin-free RCPO's (results/mujoco-tune/runs)."""
-    runs: dict[float, dict[int, dict]] = {}
-    for p in (ROOT / "results" / "mujoco-tune" / "runs" / "Hopper-Torque-v1" / "rcpo").rglob("manifest.json"):
-        m = json.loads(p.read_text())
-        c = m["config"]
-        chosen_ppo = c["learner_params"].get("num_mini_batches") == 8 and c["learner_params"].get("init_std") == 1.0
-        if m["status"] == "complete" and chosen_ppo and c["multiplier_lr"] == 0.1:
-            runs.setdefault(c["limit_margin"], {})[m["seed"]] = m["summary"]
-    margin, free = ([runs[k][seed] for seed in (100, 101, 102)] for k in (0.3, 0.0))
-    assert all(s["eval_constraint"] <= 0.25 for s in margin)
-    assert np.mean([s["eval_return"] for s in margin]) >= 0.8 * np.mean([s["eval_return"] for s in free])

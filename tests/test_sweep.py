@@ -19,7 +19,7 @@ from benchmark.store import read_manifest, run_dir, run_identity, write_json_ato
 from benchmark.suite import load_suite
 from benchmark.sweep import Progress, plan, run_sweep
 from tasks.mujoco import ROBOTS
-from tests.conftest import AVX2_VM, ROOT, cli
+from tests.conftest import ROOT, cli
 
 TINY = """
 name = "tiny"
@@ -291,49 +291,117 @@ def test_committed_suites_load(path):
     assert suite.runs and len({cfg.config_hash for cfg in suite.runs}) == len(suite.runs)
 
 
+ROBOT_TASKS = {f"{r}-Torque-v2" for r in ROBOTS}
+ROBOT_TUNING = (
+    "results/mujoco-tune/runs",
+    "results/mujoco-tune-centered/runs",
+    "results/mujoco-tune-round4/runs",
+    "results/mujoco-tune-round5/runs",
+    "results/mujoco-tune-fixed/runs",
+)
+
+
+def _rcpo_setting(c) -> tuple:
+    """What a robot's RCPO tuning may set for it: the multiplier step, the margin, the initial σ."""
+    return (c.multiplier_lr, c.limit_margin, c.learner_params.get("init_std"))
+
+
 def test_mujoco_suites_are_the_issue_s_design():
+    """Issue 35.4: six robots on EnvPool × (RCPO centred; RCPO `lagrangian`, the ablation, with the same per-robot
+    settings; PID centred; the paper's classic λ ∈ {1e-5, 0.1, 1, 10, 100}; fixed-{0.1, 1, 10}-centered;
+    unconstrained; do-nothing) × ≥ 5 seeds on seed scheme 2 × 1M steps; the lite suite is smaller."""
     full, lite = (load_suite(SUITES[0].parent / f"{name}.toml") for name in ("mujoco", "mujoco-lite"))
     for suite in (full, lite):
-        assert {c.task for c in suite.runs} == {f"{r}-Torque-v1" for r in ROBOTS}
-        assert {c.limit for c in suite.runs} == {0.25}, "the paper's torque < 25%"
-        fixed = {c.penalty for c in suite.runs if c.algo == "fixed"}
-        assert {0.00001, 0.1, 100.0} <= fixed and len(fixed) >= 5, "the paper's penalties and two of ours"
-        assert len({c.label for c in suite.runs}) == len({(c.label, c.penalty_shape) for c in suite.runs})
-        classic = {c.penalty for c in suite.runs if c.algo == "fixed" and c.penalty_shape == "classic"}
-        assert classic == fixed, "the paper's rows: every penalty with the paper's shaping"
-        lagrangian = {c.penalty for c in suite.runs if c.algo == "fixed" and c.penalty_shape == "lagrangian"}
-        assert len(lagrangian) >= 3, "RCPO's shaping with λ frozen: the comparison that changes one thing"
-        assert {c.algo for c in suite.runs} >= {"rcpo", "fixed", "unconstrained", "do-nothing"}
-        # Each RCPO row has one setting on every robot (chosen on Hopper only); a follow-up row runs on fresh seeds.
-        rows = {c.label for c in suite.runs if c.algo == "rcpo"}
-        for label in rows:
-            row = [c for c in suite.runs if c.label == label]
-            settings = {(c.multiplier_lr, c.multiplier_init, c.limit_margin, c.penalty_shape) for c in row}
-            assert len(settings) == 1 and {c.task for c in row} == {f"{r}-Torque-v1" for r in ROBOTS}, label
-        seeds = [{c.seed for c in suite.runs if c.label == label} for label in sorted(rows)]
-        assert all(not a & b for a, b in itertools.combinations(seeds, 2)), "a follow-up row reuses seeds"
+        assert {c.task for c in suite.runs} == ROBOT_TASKS and {c.limit for c in suite.runs} == {0.25}
+        assert {c.seed_scheme for c in suite.runs} == {2}
+        fixed = [c for c in suite.runs if c.algo == "fixed"]
+        assert {c.penalty for c in fixed if c.penalty_shape == "classic"} == {0.00001, 0.1, 1.0, 10.0, 100.0}
+        assert {c.penalty_shape for c in fixed} == {"classic", "centered"}
+        for task in ROBOT_TASKS:
+            assert {0.1, 1.0, 10.0} <= {c.penalty for c in fixed if c.task == task and c.penalty_shape == "centered"}
+        rcpo = [c for c in suite.runs if c.label == "rcpo-centered"]
+        assert {c.task for c in rcpo} == ROBOT_TASKS and {c.algo for c in suite.runs} >= {"unconstrained", "do-nothing"}
+        for task in ROBOT_TASKS:  # one RCPO setting per robot
+            assert len({_rcpo_setting(c) for c in rcpo if c.task == task}) == 1, task
+    # The ablation differs from RCPO in the penalty's shape only, robot by robot; PID runs the centred shape.
+    ablation = {c.task: _rcpo_setting(c) for c in full.runs if c.label == "rcpo-lagrangian"}
+    assert ablation == {c.task: _rcpo_setting(c) for c in full.runs if c.label == "rcpo-centered"}
+    assert {c.penalty_shape for c in full.runs if c.label == "rcpo-lagrangian"} == {"lagrangian"}
+    pid = [c for c in full.runs if c.algo == "pid"]
+    assert {c.task for c in pid} == ROBOT_TASKS and {c.label for c in pid} == {"pid-centered"}
+    assert {(c.algo_params["pid_kp"], c.algo_params["pid_ki"], c.algo_params["pid_kd"]) for c in pid} == {(1, 0.1, 0)}
     trained = [c for c in full.runs if c.algo != "do-nothing"]
-    assert {c.steps for c in trained} == {1_000_000} and len({c.seed for c in full.runs}) >= 5
+    assert {c.steps for c in trained} == {1_000_000} and {c.seed for c in full.runs} == set(range(5))
     assert max(c.steps for c in lite.runs) < 1_000_000 and len({c.seed for c in lite.runs}) < 5
 
 
-def test_tuning_runs_are_held_out():
-    """Tuning on one robot with seeds never reported: no reported run shares a config hash (or a seed) with one."""
-    tune = [
-        c
-        for name in ("mujoco-tune", "mujoco-tune-followup")
-        for c in load_suite(SUITES[0].parent / f"{name}.toml").runs
-    ]
-    assert {c.task for c in tune} == {"Hopper-Torque-v1"} and min(c.seed for c in tune) >= 100
-    tuned = {c.config_hash for c in tune}
+def test_the_robots_rcpo_settings_are_their_tuning_rounds_outcomes():
+    """tasks/hyperparams.toml's rounds 4 and 5, applied to their committed summaries: on each robot a candidate is
+    eligible when feasible on both held-out seeds, the eligible one with the higher mean return is adopted (a later
+    round decides a robot an earlier one left open), and a robot without an adopted candidate keeps the shared
+    setting (round 3's `rcpo-centered` of mujoco-tune-centered.toml)."""
+    suites = SUITES[0].parent
+    round3 = load_suite(suites / "mujoco-tune-centered.toml").runs
+    shared = {_rcpo_setting(c) for c in round3 if c.label == "rcpo-centered"}
+    assert len(shared) == 1
+    adopted = dict.fromkeys(ROBOT_TASKS, next(iter(shared)))
+    for name in ("mujoco-tune-round4", "mujoco-tune-round5"):
+        summary = pd.read_csv(ROOT / "results" / name / "summary.csv")
+        runs = {c.config_hash: c for c in load_suite(suites / f"{name}.toml").runs}
+        assert set(summary["config_hash"]) == set(runs), f"{name}: the rule reads the complete round"
+        for task, rows in summary.groupby("task"):
+            eligible = rows.groupby("label").filter(lambda g: len(g) == 2 and (g["final_constraint"] <= 0.25).all())
+            if not eligible.empty:
+                best = eligible.groupby("label")["final_return"].mean().idxmax()
+                adopted[task] = _rcpo_setting(runs[rows.loc[rows["label"] == best, "config_hash"].iloc[0]])
     for name in ("mujoco", "mujoco-lite"):
-        reported = load_suite(SUITES[0].parent / f"{name}.toml").runs
-        assert not tuned & {c.config_hash for c in reported}
-        assert max(c.seed for c in reported) < 100
-    committed = ROOT / "results" / "mujoco-v0-lite" / "summary.csv"
-    if committed.exists():
-        hashes = set(pd.read_csv(committed)["config_hash"].astype(str))
-        assert not tuned & hashes, "a committed MuJoCo result shares a config hash with a tuning run"
+        runs = load_suite(suites / f"{name}.toml").runs
+        rcpo = {c.task: _rcpo_setting(c) for c in runs if c.label == "rcpo-centered"}
+        assert rcpo == adopted, name
+    assert adopted["Humanoid-Torque-v2"][0] == 0.3 and adopted["HalfCheetah-Torque-v2"][1] == 0.2
+
+
+def tuned_centred_penalty(summary: pd.DataFrame, alpha: float = 0.25) -> dict[str, float | None]:
+    """mujoco-tune-fixed.toml's adoption rule, applied to its runs: per robot, the grid value with the highest mean
+    final return over the two held-out seeds among those whose final torque is <= α on both; None if none is."""
+    out = {}
+    for task, rows in summary[summary["algo"] == "fixed"].groupby("task"):
+        eligible = rows.groupby("penalty").filter(lambda g: len(g) == 2 and (g["final_constraint"] <= alpha).all())
+        out[task] = None if eligible.empty else float(eligible.groupby("penalty")["final_return"].mean().idxmax())
+    return out
+
+
+def test_the_robots_fixed_centred_rows_are_the_issue_s_and_the_tuned_value():
+    """On each robot the suite's centred fixed penalties are 0.1, 1, 10 and the fixed tuning's adopted value (rule
+    in mujoco-tune-fixed.toml, applied here to its complete committed summary)."""
+    suites = SUITES[0].parent
+    summary = pd.read_csv(ROOT / "results" / "mujoco-tune-fixed" / "summary.csv")
+    assert len(summary) == len(load_suite(suites / "mujoco-tune-fixed.toml").runs), "the rule reads the complete sweep"
+    tuned = tuned_centred_penalty(summary)
+    assert set(tuned) == ROBOT_TASKS
+    suite = load_suite(suites / "mujoco.toml")
+    for task, value in tuned.items():
+        grid = {c.penalty for c in suite.runs if c.task == task and c.algo == "fixed" and c.penalty_shape == "centered"}
+        assert grid == {0.1, 1.0, 10.0} | ({value} if value is not None else set()), task
+
+
+def test_the_robot_suite_names_its_tuning_and_shares_nothing_with_it():
+    """The robot reproduction names every folder its settings were chosen with (rounds 1-5 and the fixed tuning) and
+    the diagnostics that chose nothing; none shares a config hash or a (task, seed) with a reported run, and every
+    committed result set is disjoint from every tuning run."""
+    from benchmark.report.load import tuning_record
+    from benchmark.store import scan
+
+    suite = load_suite(SUITES[0].parent / "mujoco.toml")
+    assert suite.tuning == ROBOT_TUNING and suite.diagnostics == ("results/mujoco-diagnostics/runs",)
+    for folder in (*suite.tuning, *suite.diagnostics):
+        record = tuning_record(folder, suite.runs)
+        assert record["runs"] > 0 and record["shared_hashes"] == record["shared_seeds"] == 0, folder
+        assert min(min(t["seeds"]) for t in record["tasks"].values()) >= 100, folder
+    tuned = {s.manifest["config_hash"] for folder in (*ROBOT_TUNING, *HIGHWAY_TUNING) for s in scan(ROOT / folder)}
+    for summary in ROOT.glob("results/*/summary.csv"):
+        if "-tune" not in summary.parent.name and "-settle" not in summary.parent.name:
+            assert not tuned & set(pd.read_csv(summary)["config_hash"].astype(str)), summary.parent.name
 
 
 def test_every_tuning_suite_is_held_out_from_every_reported_suite():
@@ -349,21 +417,6 @@ def test_every_tuning_suite_is_held_out_from_every_reported_suite():
         runs = load_suite(path).runs
         assert not hashes & {c.config_hash for c in runs}, path.stem
         assert not pairs & {(c.task, c.seed) for c in runs}, path.stem
-
-
-def test_robot_tuning_record_is_the_tuning_robot_and_the_diagnostics_are_held_out():
-    """The committed robot tuning runs are Hopper's only (the issue: tuning on one robot); the diagnostics on other
-    robots sit in their own folder; neither shares a config hash or a (task, seed) with a reported run."""
-    from benchmark.report.load import tuning_record
-
-    suite = load_suite(SUITES[0].parent / "mujoco.toml")
-    assert suite.tuning == ("results/mujoco-tune/runs",) and suite.diagnostics == ("results/mujoco-diagnostics/runs",)
-    tuning, diagnostics = (tuning_record(folder, suite.runs) for folder in (*suite.tuning, *suite.diagnostics))
-    assert {task.split("-")[0] for task in tuning["tasks"]} == {"Hopper"}
-    assert {task.split("-")[0] for task in diagnostics["tasks"]} == {"Ant", "Swimmer"}
-    for record in (tuning, diagnostics):
-        assert record["shared_hashes"] == 0 and record["shared_seeds"] == 0
-        assert min(min(t["seeds"]) for t in record["tasks"].values()) >= 100
 
 
 def test_an_algorithm_may_have_several_tables(tmp_path):
@@ -520,19 +573,7 @@ def test_committed_run_folders_resume_their_suite(name):
     assert len(p.todo) == len(suite.runs) - len(committed)
 
 
-def test_the_commits_the_robot_runs_pool_are_verified():
-    """The robot result set is made over several commits (a pinned sweep, a later follow-up row). It may pool them
-    only if, for each commit, a committed run of it re-made by one later checkout gave the same numbers
-    (`rcpo-bench verify --record results/mujoco/verified.csv`)."""
-    runs = ROOT / "results" / "mujoco" / "runs"
-    made = {json.loads(p.read_text())["commit"] for p in runs.rglob("manifest.json")}
-    record = pd.read_csv(ROOT / "results" / "mujoco" / "verified.csv")
-    assert (record["verdict"] == "same").all() and not record["remade_dirty"].any()
-    same = record.groupby("remade_at")["made_at"].agg(set)
-    assert any(made <= commits for commits in same), f"commits {made} not all verified at one checkout: {same}"
-    for run in record["run"]:  # each verified run is a committed one of the set
-        assert (ROOT / run / "manifest.json").exists(), run
-    # A run of the AVX2-only VM re-made on one: the same code and CPU kind give the same numbers across sessions.
-    slow = record[record["remade_platform"].fillna("").str.contains(AVX2_VM) & (record["remade_cpu"] == "AVX2")]
-    made_there = [r for r in slow["run"] if AVX2_VM in read_manifest(ROOT / r)["platform"]]
-    assert made_there == ["results/mujoco/runs/Walker2d-Torque-v1/fixed-10/a588b103c9-s0"]
+def test_the_robot_reproduction_is_made_on_one_clean_commit():
+    """Issue 35.4: the robot suite runs on one commit, so its committed run folders name one clean commit."""
+    manifests = [read_manifest(p.parent) for p in (ROOT / "results" / "mujoco" / "runs").rglob("manifest.json")]
+    assert len({m["commit"] for m in manifests}) <= 1 and not any(m["dirty"] for m in manifests)

@@ -60,7 +60,7 @@ DOMAINS = (
         "MuJoCo robots with a torque constraint (the paper's Section 5.2)",
         "mujoco",
         "make reproduce-mujoco SUITE=full",
-        methods=("rcpo", "rcpo-margin0.3", "pid", "unconstrained", "do-nothing"),
+        methods=("rcpo-centered", "rcpo-lagrangian", "pid-centered", "unconstrained", "do-nothing"),
         by_task=True,
     ),
     Domain("Highway driving (RCPO on DQN)", "highway", "make reproduce-highway"),
