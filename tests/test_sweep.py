@@ -335,6 +335,13 @@ def test_mujoco_suites_are_the_issue_s_design():
     assert max(c.steps for c in lite.runs) < 1_000_000 and len({c.seed for c in lite.runs}) < 5
 
 
+def _adopted(rows: pd.DataFrame, by: str, alpha: float = 0.25):
+    """The robot tuning rounds' rule on one robot's rows: among the candidates (grouped by ``by``) feasible on both
+    held-out seeds, the one with the highest mean final return; None if none is."""
+    eligible = rows.groupby(by).filter(lambda g: len(g) == 2 and (g["final_constraint"] <= alpha).all())
+    return None if eligible.empty else eligible.groupby(by)["final_return"].mean().idxmax()
+
+
 def test_the_robots_rcpo_settings_are_their_tuning_rounds_outcomes():
     """tasks/hyperparams.toml's rounds 4 and 5, applied to their committed summaries: on each robot a candidate is
     eligible when feasible on both held-out seeds, the eligible one with the higher mean return is adopted (a later
@@ -350,9 +357,8 @@ def test_the_robots_rcpo_settings_are_their_tuning_rounds_outcomes():
         runs = {c.config_hash: c for c in load_suite(suites / f"{name}.toml").runs}
         assert set(summary["config_hash"]) == set(runs), f"{name}: the rule reads the complete round"
         for task, rows in summary.groupby("task"):
-            eligible = rows.groupby("label").filter(lambda g: len(g) == 2 and (g["final_constraint"] <= 0.25).all())
-            if not eligible.empty:
-                best = eligible.groupby("label")["final_return"].mean().idxmax()
+            best = _adopted(rows, "label")
+            if best is not None:
                 adopted[task] = _rcpo_setting(runs[rows.loc[rows["label"] == best, "config_hash"].iloc[0]])
     for name in ("mujoco", "mujoco-lite"):
         runs = load_suite(suites / f"{name}.toml").runs
@@ -366,8 +372,8 @@ def tuned_centred_penalty(summary: pd.DataFrame, alpha: float = 0.25) -> dict[st
     final return over the two held-out seeds among those whose final torque is <= α on both; None if none is."""
     out = {}
     for task, rows in summary[summary["algo"] == "fixed"].groupby("task"):
-        eligible = rows.groupby("penalty").filter(lambda g: len(g) == 2 and (g["final_constraint"] <= alpha).all())
-        out[task] = None if eligible.empty else float(eligible.groupby("penalty")["final_return"].mean().idxmax())
+        best = _adopted(rows, "penalty", alpha)
+        out[task] = None if best is None else float(best)
     return out
 
 
