@@ -144,7 +144,7 @@ def _name(label: str) -> str:
 
 def _ci(i: stats.Interval, mark: str | None = None) -> str:
     """An interval with its n (and a feasibility mark)."""
-    return f"{i.estimate:.4g} [{i.low:.4g}, {i.high:.4g}] (n = {i.n}{f', {MARKS[mark]}' if mark else ''})"
+    return f"{stats.interval_text(i)} (n = {i.n}{f', {MARKS[mark]}' if mark else ''})"
 
 
 def _diff(d: stats.Difference, p: float, digits: str = ".4g") -> str:

@@ -36,7 +36,21 @@ class Interval:
     n: int
 
     def __str__(self) -> str:
-        return f"{self.estimate:.4g} [{self.low:.4g}, {self.high:.4g}] (n = {self.n})"
+        return f"{interval_text(self)} (n = {self.n})"
+
+
+def interval_text(i: Interval, spec: str = ".4g", scale: float = 1.0, unit: str = "") -> str:
+    """An interval as reports print it: ``mean [low, high]`` (values × ``scale``, formatted with ``spec``).
+
+    With one value there is no interval (its bounds are NaN): ``mean (no interval)``; with none, ``—``. A NaN in a
+    table would read as a failed computation rather than as a seed count too small to give a spread.
+    """
+    if i.n == 0 or not np.isfinite(i.estimate):
+        return "—"
+    point = f"{scale * i.estimate:{spec}}{unit}"
+    if not (np.isfinite(i.low) and np.isfinite(i.high)):
+        return f"{point} (no interval)"
+    return f"{point} [{scale * i.low:{spec}}, {scale * i.high:{spec}}]"
 
 
 def mean_interval(samples, confidence: float = 0.95, axis: int = -1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -41,6 +41,14 @@ def test_t_interval_degenerate_input_and_nan():
     assert mean.tolist() == [2.0, 1.0] and np.isfinite(low[0]) and np.isnan(low[1]) and np.isnan(high[1])
 
 
+def test_interval_text_says_when_there_is_no_interval_instead_of_printing_nan():
+    assert stats.interval_text(mean_ci([1.0, 2.0, 4.0, 8.0]), ".3g") == "3.75 [-1.18, 8.68]"
+    assert stats.interval_text(mean_ci([0.25, 0.75]), ".2f", 100.0, "%") == "50.00% [-267.66, 367.66]"
+    assert stats.interval_text(mean_ci([6.931])) == "6.931 (no interval)"  # one seed: a point, no spread
+    assert stats.interval_text(mean_ci([np.nan, np.nan])) == "—"  # no finite value at all
+    assert str(mean_ci([2.5])) == "2.5 (no interval) (n = 1)"
+
+
 @pytest.mark.parametrize("n", [3, 5, 10])
 def test_t_interval_covers_95_percent_on_normal_data(n):
     # 200,000 repetitions: the binomial standard error of a 95% coverage is 0.0005, so [0.94, 0.96] is ±20 of them;

@@ -25,10 +25,10 @@ FEW_SEEDS_NOTE = (
 
 
 def interval_text(i: stats.Interval, percent: bool = False) -> str:
-    """An interval as the report prints it: ``mean [low, high]``, 4 significant digits (or in % to 2 decimals)."""
+    """An interval as the report prints it (`stats.interval_text`): 4 significant digits, or in % to 2 decimals."""
     if percent:
-        return f"{100 * i.estimate:.2f}% [{100 * i.low:.2f}, {100 * i.high:.2f}]"
-    return f"{i.estimate:.4g} [{i.low:.4g}, {i.high:.4g}]"
+        return stats.interval_text(i, ".2f", 100.0, "%")
+    return stats.interval_text(i)
 
 
 def md_row(cells) -> str:
