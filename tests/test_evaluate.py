@@ -57,7 +57,7 @@ def test_a_run_rescored_from_its_weights_is_identical(made, request, tmp_path):
 
 
 @pytest.mark.e2e
-@pytest.mark.parametrize("name", ["highway", "mujoco"])
+@pytest.mark.parametrize("name", ["gridworld", "highway", "mujoco"])
 def test_a_committed_reproduction_run_rescores_from_its_committed_weights(name, tmp_path):
     """A reproduction's committed run folders keep their final policy, so a reader re-scores one without training."""
     runs = sorted(p.parent for p in (ROOT / "results" / name / "runs").rglob("model.pt"))
