@@ -45,7 +45,7 @@ def interval_text(i: Interval, spec: str = ".4g", scale: float = 1.0, unit: str 
     With one value there is no interval (its bounds are NaN): ``mean (no interval)``; with none, ``—``. A NaN in a
     table would read as a failed computation rather than as a seed count too small to give a spread.
     """
-    if i.n == 0 or not np.isfinite(i.estimate):
+    if not np.isfinite(i.estimate):  # no finite value (n = 0)
         return "—"
     point = f"{scale * i.estimate:{spec}}{unit}"
     if not (np.isfinite(i.low) and np.isfinite(i.high)):
