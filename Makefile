@@ -91,11 +91,16 @@ reference: $(STAMP)
 	$(RCPO) report .cache/reference-runs --suite benchmark/suites/compare-ci.toml --out results/reference \
 		--title "Reference for make compare-ci"
 
+# The reproductions' reports carry a gallery (`report --gallery`, docs/observe.md: one evaluation episode of the
+# median seed of RCPO, the best feasible fixed penalty and unconstrained per table, from the committed weights).
+# The robots and PointMaze render through OpenGL (EGL or OSMesa, docs/observe.md); GALLERY= leaves it out.
+GALLERY ?= --gallery
+
 # Resumable across sessions and machines like the other reproductions: the finished run folders (with their small
 # weights) are committed under results/gridworld/runs and skipped; the report is rebuilt from all of them.
 reproduce-gridworld: $(STAMP)
 	$(RCPO) sweep benchmark/suites/gridworld.toml --workers $(WORKERS) --out results/gridworld/runs
-	$(RCPO) report results/gridworld/runs --suite benchmark/suites/gridworld.toml --out results/gridworld \
+	$(RCPO) report results/gridworld/runs --suite benchmark/suites/gridworld.toml --out results/gridworld $(GALLERY) \
 		--title "Grid-world reproduction (RCPO, Section 5.1)"
 
 # Rebuild the committed grid-world report from its committed tables (no training).
@@ -112,7 +117,7 @@ MUJOCO_OUT = results/mujoco$(if $(filter full,$(SUITE)),,-$(SUITE))
 reproduce-mujoco: $(STAMP)
 	@test -f $(MUJOCO_SUITE) || { echo "SUITE=$(SUITE): no $(MUJOCO_SUITE); use SUITE=lite or SUITE=full"; exit 2; }
 	$(RCPO) sweep $(MUJOCO_SUITE) --workers $(WORKERS) --out $(MUJOCO_OUT)/runs
-	$(RCPO) report $(MUJOCO_OUT)/runs --suite $(MUJOCO_SUITE) --out $(MUJOCO_OUT) \
+	$(RCPO) report $(MUJOCO_OUT)/runs --suite $(MUJOCO_SUITE) --out $(MUJOCO_OUT) $(GALLERY) \
 		--title "MuJoCo torque-constraint reproduction (RCPO, Section 5.2), suite $(SUITE)"
 
 # Resumable across sessions and machines: the finished run folders are committed under results/highway/runs, with
@@ -120,16 +125,17 @@ reproduce-mujoco: $(STAMP)
 # sweep; the report (tables, figures, REPORT.md) goes to results/highway/.
 reproduce-highway: $(STAMP)
 	$(RCPO) sweep benchmark/suites/highway.toml --workers $(WORKERS) --out results/highway/runs
-	$(RCPO) report results/highway/runs --suite benchmark/suites/highway.toml --out results/highway \
+	$(RCPO) report results/highway/runs --suite benchmark/suites/highway.toml --out results/highway $(GALLERY) \
 		--title "Highway reproduction (RCPO on DQN, EnvPool's highway-fast), seed scheme 2, 150k steps"
 
 report-highway: $(STAMP)
 	$(RCPO) report results/highway
 
-# Resumable like reproduce-highway: the finished run folders are committed under results/pointmaze/runs (no weights).
+# Resumable like reproduce-highway: the finished run folders are committed under results/pointmaze/runs with their
+# PPO weights (model.pt, for `rcpo-bench evaluate` and the gallery).
 reproduce-pointmaze: $(STAMP)
 	$(RCPO) sweep benchmark/suites/pointmaze.toml --workers $(WORKERS) --out results/pointmaze/runs
-	$(RCPO) report results/pointmaze/runs --suite benchmark/suites/pointmaze.toml --out results/pointmaze \
+	$(RCPO) report results/pointmaze/runs --suite benchmark/suites/pointmaze.toml --out results/pointmaze $(GALLERY) \
 		--title "PointMaze with a hazard (gymnasium-robotics): RCPO, PID-Lagrangian, fixed penalties, scripted routes"
 
 report-pointmaze: $(STAMP)

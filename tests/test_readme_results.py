@@ -4,6 +4,7 @@ Each committed report rebuilding byte for byte from its own tables is `tests/tes
 from those reports. No test reads the prose around them.
 """
 
+import json
 import shutil
 
 import pytest
@@ -77,3 +78,22 @@ def test_results_block_cells_are_the_method_rows_of_the_summary(tmp_path):
             assert constraint == f"{interval_text(r.constraint)} {MARKS[r.mark]}"
             assert gap.strip("*") == interval_text(r.gap, percent=True)
             assert gap.startswith("**") == r.best
+
+
+def test_a_report_with_a_gallery_shows_its_first_gif_under_its_table(tmp_path):
+    """The README shows the gallery's first GIF, captioned from its index, and nothing for a report without one."""
+    domain = readme.DOMAINS[-1]
+    assert readme.gallery_lines(domain, tmp_path) == []
+    folder = tmp_path / "results" / domain.folder / "gallery"
+    folder.mkdir(parents=True)
+    panels = [
+        {"role": "rcpo", "label": "rcpo", "seed": 6},
+        {"role": "best feasible fixed penalty", "label": "fixed-1", "seed": 5},
+    ]
+    gifs = [{"task": "T-v0", "limit": 0.01, "file": "T-v0-alpha0.01.gif", "panels": panels}]
+    gifs.append({**gifs[0], "limit": 0.5, "file": "T-v0-alpha0.5.gif"})
+    (folder / "gallery.json").write_text(json.dumps({"gifs": gifs, "skipped": []}))
+    caption, _, image, _ = readme.gallery_lines(domain, tmp_path)
+    assert image == "![T-v0](results/reference/gallery/T-v0-alpha0.01.gif)"
+    assert "rcpo (seed 6), fixed-1 (seed 5, the best feasible fixed penalty) on T-v0 at α = 0.01" in caption
+    assert "all 2)" in caption

@@ -130,6 +130,14 @@ def build(summary: pd.DataFrame, runs: Path | None, out: Path) -> dict:
     return index
 
 
+def panels_text(panels: list[dict]) -> str:
+    """The methods of one GIF in the order shown, each with its seed: ``rcpo (seed 6), fixed-1 (seed 5, ...)``."""
+    return ", ".join(
+        f"{p['label']} (seed {p['seed']}{', the best feasible fixed penalty' if p['role'] == ROLES[1] else ''})"
+        for p in panels
+    )
+
+
 def section(out: Path) -> list[str]:
     """The lines of REPORT.md's Gallery section from ``out/gallery/gallery.json`` (empty when there is none)."""
     path = Path(out) / FOLDER / INDEX
@@ -143,10 +151,7 @@ def section(out: Path) -> list[str]:
         "",
     ]
     for gif in index["gifs"]:
-        shown = ", ".join(
-            f"{p['label']} (seed {p['seed']}{', the best feasible fixed penalty' if p['role'] == ROLES[1] else ''})"
-            for p in gif["panels"]
-        )
+        shown = panels_text(gif["panels"])
         notes = "".join(f" {note[0].upper()}{note[1:]}." for note in gif.get("notes", []))
         lines += [f"{gif['task']} at α = {gif['limit']:g}: {shown}.{notes}", ""]
         lines += [f"![{gif['task']}]({FOLDER}/{gif['file']})", ""]

@@ -6,6 +6,8 @@ The README and the docs carry no hand-typed measured value. Their numbers sit in
 - ``results`` (README.md): one table per domain, from the committed reports' ``summary.csv`` (checked against
   their ``provenance.json`` first, as ``rcpo-bench report`` does), with the method rows, intervals and marks of
   `benchmark.methods` printed by the report's own formatters (`benchmark.report.tables.interval_text`);
+  under each table, the first GIF of the report's gallery (``gallery/gallery.json``, `benchmark.report.gallery`)
+  when it has one, captioned from that index;
 - ``coverage`` (docs/statistics.md): the simulated coverage of the report's intervals (`benchmark.stats`).
 
 Everything outside the markers is left as it is, so running it twice changes nothing the second time, and a test
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -28,6 +31,7 @@ import pandas as pd
 from benchmark import aggregate, integrity, stats
 from benchmark.aggregate import is_tabular
 from benchmark.methods import BELOW_DO_NOTHING, MARKS, MethodRow, groups, method_rows
+from benchmark.report import gallery
 from benchmark.report.assemble import suite_coverage
 from benchmark.report.paper import TABLE2
 from benchmark.report.tables import interval_text, md_header, md_row
@@ -159,14 +163,34 @@ def domain_table(domain: Domain, summary: pd.DataFrame, provenance: dict | None 
     return [*lines, caption, "", *md_header(header), *body, ""]
 
 
+def gallery_lines(domain: Domain, root: Path = ROOT) -> list[str]:
+    """The first GIF of a committed report's gallery with a caption from its index (none without a gallery)."""
+    index_path = root / "results" / domain.folder / gallery.FOLDER / gallery.INDEX
+    if not index_path.exists():
+        return []
+    gifs = json.loads(index_path.read_text())["gifs"]
+    if not gifs:
+        return []
+    first = gifs[0]
+    shown = gallery.panels_text(first["panels"])
+    where = f"results/{domain.folder}"
+    more = f"; the report's Gallery has all {len(gifs)}" if len(gifs) > 1 else ""
+    caption = (
+        f"What the final policies do: one evaluation episode of the median seed of {shown} on {first['task']} at "
+        f"α = {first['limit']:g} ([`{where}/REPORT.md`]({where}/REPORT.md#gallery){more})."
+    )
+    return [caption, "", f"![{first['task']}]({where}/{gallery.FOLDER}/{first['file']})", ""]
+
+
 def results_block(root: Path = ROOT) -> list[str]:
-    """The README's results block: one table per domain whose committed report exists."""
+    """The README's results block: one table per domain whose committed report exists, with its gallery's first GIF."""
     lines: list[str] = []
     for domain in DOMAINS:
         folder = root / "results" / domain.folder
         if (folder / "summary.csv").exists():
             provenance = aggregate.read_provenance(folder)
             lines += domain_table(domain, committed_summary(folder, provenance), provenance)
+            lines += gallery_lines(domain, root)
     return lines
 
 
