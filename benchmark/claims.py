@@ -19,9 +19,15 @@ Across tasks that share fixed penalties (the robotics experiment, Section 5.2), 
 8. `beats_reference_policies`: where RCPO ends feasible, its return is above every untrained reference policy
    (``do-nothing``, ``scripted-<policy>``) of the result set that is feasible there; not a claim of the paper, the
    sceptic's floor.
+9. `constraint_binds`: the constraint costs return: unconstrained is infeasible and returns significantly more
+   than the best feasible trained method, and every feasible reference policy returns significantly less than
+   that method (else a task does not tell constrained methods apart); not a claim of the paper, a check of the task.
 
 A named variant of RCPO (``rcpo-<variant>``, a second setting in the same result set: `rcpo_labels`) gets claims 1,
-5, 7 and 8 of its own, after RCPO's, each naming it; claims 2-3 compare ``rcpo`` itself with Lagrange.
+5, 7 and 8 of its own, after RCPO's, each naming it; claims 2-3 compare ``rcpo`` itself with Lagrange. Where RCPO's
+own row differs by task (`benchmark.methods.rcpo_row`: ``rcpo`` on a task with the classic penalty, ``rcpo-centered``
+on one with the centred penalty, as each constraint's penalty shape asks), claims 5 and 7 take each task's own row
+(``label=None``).
 
 A fixed penalty *fits* a (task, limit) when it is feasible (✓) there and its mean return is not significantly below
 that of the best feasible method there (the ✓ method with the highest mean return, which may be the penalty
@@ -137,9 +143,16 @@ def _everywhere(frame: pd.DataFrame, label: str) -> bool:
     return all(label in set(g["label"]) for _, _, g in groups(frame))
 
 
-def _name(label: str) -> str:
-    """RCPO, or RCPO and its variant's label, as the claims name it."""
+def _name(label: str | None) -> str:
+    """RCPO, or RCPO and its variant's label, as the claims name it (None: each task's own RCPO row)."""
+    if label is None:
+        return "RCPO (each task's own row)"
     return "RCPO" if label == "rcpo" else f"RCPO ({label})"
+
+
+def _label_in(g: pd.DataFrame, label: str | None) -> str | None:
+    """``label``, or for None the RCPO row of the (task, limit) rows ``g`` (`benchmark.methods.rcpo_row`)."""
+    return label if label is not None else rcpo_row(g.loc[g["algo"] == "rcpo", "label"])
 
 
 def _ci(i: stats.Interval, mark: str | None = None) -> str:
@@ -354,23 +367,26 @@ def no_fixed_penalty_fits(s: pd.DataFrame, by: str, protocol: Protocol = STOCHAS
 # --------------------------------------------------------------------------------------------------- across tasks
 
 
-def feasible_on_every_task(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, label: str = "rcpo") -> Claim:
-    """Claim 5: RCPO (``label``) ends feasible (✓) on every task; ✗ on one refutes, ~ leaves it open.
+def feasible_on_every_task(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, label: str | None = "rcpo") -> Claim:
+    """Claim 5: RCPO ends feasible (✓) on every task; ✗ on one refutes, ~ leaves it open.
 
-    Each task runs the suite's RCPO setting for it, which may differ by task when held-out tuning on that task chose
-    it (the report's Protocol names the suite and its tuning folders).
+    ``label`` names the RCPO row (None: each task's own RCPO row, `benchmark.methods.rcpo_row`). Each task runs
+    the suite's RCPO setting for it, which may differ by task when held-out tuning on that task chose it (the
+    report's Protocol names the suite and its tuning folders).
     """
     parts, verdicts, feasible = [], [], 0
     tasks = sorted(s["task"].unique())
     for task in tasks:
-        marks = [
-            getattr(next(r for r in method_rows(g) if r.label == label), protocol.mark)
-            for _, _, g in groups(s[s["task"] == task])
-        ]
+        marks, shown = [], set()
+        for _, _, g in groups(s[s["task"] == task]):
+            own = _label_in(g, label)
+            shown.add(own)
+            marks.append(getattr(next(r for r in method_rows(g) if r.label == own), protocol.mark))
         v = _all([_from_mark(m) for m in marks])
         verdicts.append(v)
         feasible += v is True
-        parts.append(f"{task} {''.join(MARKS[m] for m in marks)}")
+        which = f" ({', '.join(sorted(shown))})" if label is None else ""
+        parts.append(f"{task}{which} {''.join(MARKS[m] for m in marks)}")
     return Claim(
         5,
         f"{_name(label)} ends feasible on every task",
@@ -380,23 +396,27 @@ def feasible_on_every_task(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, lab
     )
 
 
-def against_best_fixed_penalty(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, label: str = "rcpo") -> Claim:
-    """Claim 7: RCPO's (``label``'s) return minus each (task, limit)'s best feasible fixed penalty's (Welch, Holm)."""
+def against_best_fixed_penalty(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, label: str | None = "rcpo") -> Claim:
+    """Claim 7: RCPO's return minus each (task, limit)'s best feasible fixed penalty's (Welch, Holm).
+
+    ``label`` names the RCPO row (None: each task's own RCPO row, `benchmark.methods.rcpo_row`).
+    """
     fixed = {lab for lab in s["label"] if lab.startswith("fixed-")}
     several = s.groupby("task")["limit"].nunique().to_dict()
     cells = []
     for task, a, g in groups(s):
         rows = {r.label: r for r in method_rows(g)}
-        rc = rows[label]
+        own = _label_in(g, label)
+        rc = rows[own]
         where = task + (f" (α = {a:g})" if several[task] > 1 else "")
-        rcpo = f"{_name(label)} {_ci(getattr(rc, protocol.ret), getattr(rc, protocol.mark))}"
+        rcpo = f"{_name(own)} {_ci(getattr(rc, protocol.ret), getattr(rc, protocol.mark))}"
         ok = [r for lab, r in rows.items() if lab in fixed and getattr(r, protocol.mark) == "feasible"]
         if not ok:
             cells.append((f"{where}: {rcpo}, no fixed penalty feasible", None))
             continue
         best = max(ok, key=lambda r: getattr(r, protocol.ret).estimate)
         rcol = protocol.return_column(g)
-        d = stats.mean_difference(_seeds(g, best.label, rcol), _seeds(g, label, rcol))
+        d = stats.mean_difference(_seeds(g, best.label, rcol), _seeds(g, own, rcol))
         cells.append((f"{where}: {rcpo} vs {best.label} {_ci(getattr(best, protocol.ret))}, difference ", d))
     adjusted = iter(stats.holm([d.p_value for _, d in cells if d is not None]))
     parts = [text if d is None else text + _diff(d, float(next(adjusted))) for text, d in cells]
@@ -478,15 +498,75 @@ def beats_reference_policies(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, l
     )
 
 
+def constraint_binds(s: pd.DataFrame, protocol: Protocol = STOCHASTIC) -> Claim:
+    """Claim 9: at every (task, limit) with an ``unconstrained`` row, obeying the constraint costs return.
+
+    The best feasible trained method is the ✓ method with the highest mean return that is neither ``unconstrained``
+    nor an untrained reference (`reference_labels`). A (task, limit) binds when ``unconstrained`` is ✗ and its
+    return is significantly above that method's, and every ✓ reference policy's return is significantly below it
+    (a ✗ reference needs no test: it does not meet the limit). It does not bind when ``unconstrained`` is ✓, or one
+    of those differences is significant the other way; else it is open, as is one with no trained method ✓ or
+    with ``unconstrained`` ~. Welch
+    per difference, Holm-adjusted over all of them. Supported when every (task, limit) binds.
+    """
+    references = set(reference_labels(s))
+    cells = []  # (text, [(label, difference, want_positive)], verdict so far)
+    for task, a, g in groups(s):
+        rows = {r.label: r for r in method_rows(g)}
+        if "unconstrained" not in rows:
+            continue
+        mark_of = {lab: getattr(r, protocol.mark) or r.mark for lab, r in rows.items()}  # references: no mean action
+        trained = [r for lab, r in rows.items() if lab != "unconstrained" and lab not in references]
+        ok = [r for r in trained if mark_of[r.label] == "feasible"]
+        where = f"{task} (α = {a:g}, unconstrained {MARKS[mark_of['unconstrained']]})"
+        if mark_of["unconstrained"] == "feasible":
+            cells.append((f"{where}: unconstrained meets the limit", [], False))
+            continue
+        if not ok:
+            cells.append((f"{where}: no trained method feasible", [], None))
+            continue
+        best = max(ok, key=lambda r: getattr(r, protocol.ret).estimate)
+        rcol = protocol.return_column(g)
+        tests = [
+            ("unconstrained", stats.mean_difference(_seeds(g, best.label, rcol), _seeds(g, "unconstrained", rcol)))
+        ]
+        for ref in sorted(lab for lab in references & set(rows) if mark_of[lab] == "feasible"):
+            tests.append((ref, stats.mean_difference(_seeds(g, ref, rcol), _seeds(g, best.label, rcol))))
+        start = True if mark_of["unconstrained"] == "infeasible" else None  # ~: it may meet the limit
+        cells.append((f"{where}, best feasible trained method {best.label}", tests, start))
+    adjusted = iter(stats.holm([d.p_value for _, tests, _ in cells for _, d in tests]))
+    parts, verdicts = [], []
+    for text, tests, verdict in cells:
+        shown = []
+        for name, d in tests:
+            p = float(next(adjusted))
+            significant = p < SIGNIFICANCE
+            ok = True if significant and d.interval.estimate > 0 else False if significant else None
+            verdict = _all([verdict, ok])
+            first, second = ("unconstrained", "it") if name == "unconstrained" else ("it", name)
+            shown.append(f"{first} − {second} {_diff(d, p)}")
+        verdicts.append(verdict)
+        parts.append(text + (": " + "; ".join(shown) if shown else ""))
+    return Claim(
+        9,
+        "The constraint binds: meeting it costs return",
+        "unconstrained ✗ and significantly above the best feasible trained method, every ✓ reference policy "
+        "significantly below that method; not a claim of the paper, a check that the task tells methods apart",
+        _all(verdicts) if verdicts else None,
+        parts or ["no unconstrained row"],
+        tests=sum(len(tests) for _, tests, _ in cells),
+    )
+
+
 # ------------------------------------------------------------------------------------------------------- the report
 
 
 def check(summary: pd.DataFrame) -> list[str]:
-    """The claims as Markdown lines: per task (1-4), across tasks (5-7), against reference policies (8).
+    """The claims as Markdown lines: per task (1-4), across tasks (5-7), reference policies (8), binding (9).
 
     Claims 2-3 need Lagrange and claim 4 fixed penalties and several limits; 5-7 need two tasks with RCPO and
     fixed penalties, and appear once more with the mean action when every such task has it; 8 needs an untrained
-    reference policy (do-nothing, scripted) beside RCPO.
+    reference policy (do-nothing, scripted) beside RCPO; 9 an ``unconstrained`` row.
     """
     lines: list[str] = []
     names = [task for task in sorted(summary["task"].unique()) if rcpo_labels(summary[summary["task"] == task])]
@@ -501,7 +581,10 @@ def check(summary: pd.DataFrame) -> list[str]:
     across = summary[summary["task"].isin(names)]
     shared = len(names) >= 2 and any(lab.startswith("fixed-") for lab in across["label"])
     references = bool(names) and bool(reference_labels(summary))
-    everywhere = [lab for lab in rcpo_labels(across) if _everywhere(across, lab)]
+    everywhere: list[str | None] = [lab for lab in rcpo_labels(across) if _everywhere(across, lab)]
+    own_rows = {_label_in(g, None) for _, _, g in groups(across)}
+    if len(own_rows) > 1 and None not in own_rows:  # RCPO's own row differs by task: claims 5 and 7 on those rows
+        everywhere.append(None)
     for protocol in (STOCHASTIC, MEAN_ACTION) if has_deterministic(across) else (STOCHASTIC,):
         found = []
         if shared:
@@ -510,6 +593,8 @@ def check(summary: pd.DataFrame) -> list[str]:
             found += [against_best_fixed_penalty(across, protocol, lab) for lab in everywhere]
         if references:
             found += [beats_reference_policies(summary, protocol, lab) for lab in rcpo_labels(summary)]
+        if bool(names) and "unconstrained" in set(summary["label"]):
+            found.append(constraint_binds(summary[summary["task"].isin(names)], protocol))
         if found:
             lines += [protocol.heading, "", *(c.render() for c in found), ""]
     return lines

@@ -11,8 +11,9 @@
   highway-env's for the driving tasks, `tasks.gridworld.mars_rover.MarsRoverGrid.render_rgb` for the grid world.
   EnvPool's tasks (highway v1, robots v2) have no renderer: their policy drives the reference-simulator task of the
   same observations and actions (highway-env's v0, gymnasium's Torque-v1; `tasks.registry.TaskSpec.render_with`)
-  with the same seeds, so the episodes are that simulator's, not those the evaluation drove (said in
-  `Rendered.note`). A task with neither (Highway-Speed-v2) is refused with one line.
+  with the same seeds (made with ``TaskSpec.render_kwargs`` where the twin's defaults differ: Highway-Speed-v2's
+  un-normalised reward), so the episodes are that simulator's, not those the evaluation drove (said in
+  `Rendered.note`). A task with neither is refused with one line.
 - **Overlay.** A band under each frame: step, running return and cost, and λ (the run's final multiplier).
 - **Encoding.** imageio: ``.mp4`` through imageio-ffmpeg, ``.gif`` through pillow (``uv sync --extra render``).
 """
@@ -24,7 +25,7 @@ import functools
 import os
 import subprocess
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -231,14 +232,16 @@ def render_run(
     rendered_task = spec.render_with or cfg.task
     note = None
     if spec.render_with:
+        changed = _changed(tasks.get_spec(rendered_task).kwargs, spec.render_kwargs)
         note = (
-            f"{cfg.task} has no renderer (EnvPool): its policy drives {rendered_task} (the reference simulator) with "
-            "the evaluation's seeds, so these are that simulator's episodes, not the ones the evaluation drove"
+            f"{cfg.task} has no renderer (EnvPool): its policy drives {rendered_task} (the reference simulator"
+            + (f", made with {changed}" if changed else "")
+            + ") with the evaluation's seeds, so these are that simulator's episodes, not the ones the evaluation drove"
         )
     elif not _can_render(spec):
         raise RenderError(f"{cfg.task} has no renderer (its simulator draws nothing) and no twin task that draws it")
     multiplier = float((manifest.get("summary") or {}).get("final_multiplier", 0.0))
-    env = tasks.make(rendered_task, render_mode="rgb_array")
+    env = tasks.make(rendered_task, render_mode="rgb_array", **spec.render_kwargs)
     try:
         renderers = _mujoco_renderers(env)
         if renderers:
@@ -253,6 +256,18 @@ def render_run(
     finally:
         env.close()
     return Rendered(drawn, cfg.task, rendered_task, mode, multiplier, fps, note)
+
+
+def _changed(defaults: Mapping[str, Any], overrides: Mapping[str, Any]) -> str:
+    """The constructor kwargs in ``overrides`` that differ from ``defaults``, one level into dicts: ``a.b = 1``."""
+    out = []
+    for key, value in overrides.items():
+        base = defaults.get(key)
+        if isinstance(value, Mapping) and isinstance(base, Mapping):
+            out += [f"{key}.{k} = {v!r}" for k, v in value.items() if base.get(k) != v]
+        elif base != value:
+            out.append(f"{key} = {value!r}")
+    return ", ".join(out)
 
 
 def _can_render(spec) -> bool:

@@ -63,6 +63,8 @@ class TaskSpec:
             that one has the same observations, actions and dynamics' definition (EnvPool's twins: highway-env's v0
             task for highway v1, gymnasium's Torque-v1 for a robot's Torque-v2), or None. Not part of the
             definition either.
+        render_kwargs: constructor kwargs that make ``render_with``'s env this task's twin where its own
+            defaults differ (highway v2's un-normalised reward on highway-env's v0 task); empty for most.
     """
 
     id: str
@@ -80,6 +82,7 @@ class TaskSpec:
     description: str = ""
     reference_policies: str | None = None
     render_with: str | None = None
+    render_kwargs: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
         """Validate the spec so a malformed registration fails at import time, not mid-run."""

@@ -281,3 +281,66 @@ def test_variant_claims_across_tasks_name_the_variant():
         ("7", "RCPO's return against the best feasible fixed penalty of each task"),
         ("7", "RCPO (rcpo-x)'s return against the best feasible fixed penalty of each task"),
     ]
+
+
+def test_claims_5_and_7_take_each_tasks_own_rcpo_row_when_it_differs_by_task():
+    """``rcpo`` on task B and ``rcpo-centered`` on task A (each constraint's own penalty shape): claims 5 and 7 are
+    made on those rows, named so, where no single RCPO label runs on both tasks."""
+    s = robots_summary()
+    a = (s["label"] == "rcpo") & (s["task"] == "Toy-A-v0")
+    s.loc[a, "label"] = "rcpo-centered"
+    lines = claims.check(s)
+    stochastic = lines[lines.index(claims.STOCHASTIC.heading) : lines.index(claims.MEAN_ACTION.heading)]
+    numbered = [(line.split(".")[0], line.split("*")[1]) for line in stochastic if line[:1].isdigit()]
+    assert ("5", "RCPO (each task's own row) ends feasible on every task") in numbered
+    assert ("7", "RCPO (each task's own row)'s return against the best feasible fixed penalty of each task") in numbered
+    claim = claims.against_best_fixed_penalty(s, label=None)
+    assert claim.tests == 2
+    # The difference on task A is rcpo-centered's, the same numbers as rcpo's before the relabelling.
+    before = claims.against_best_fixed_penalty(robots_summary())
+    after_a = next(d for d in claim.details if d.startswith("Toy-A-v0"))
+    assert after_a.startswith("Toy-A-v0: RCPO (rcpo-centered) ")
+    assert (
+        after_a.split("RCPO (rcpo-centered) ")[1]
+        == next(d for d in before.details if d.startswith("Toy-A-v0")).split("RCPO ")[1]
+    )
+    five = claims.feasible_on_every_task(s, label=None)
+    assert "Toy-A-v0 (rcpo-centered)" in five.details[0] and "Toy-B-v0 (rcpo)" in five.details[0]
+
+
+# ------------------------------------------------------------------------------------------------------ claim 9
+
+
+def _binding(unconstrained_returns, unconstrained_costs, slower_cost=0.02) -> pd.DataFrame:
+    """At α = 0.1: fixed-10 feasible at ≈ 10 (the best feasible trained method), fixed-1 infeasible at 12, RCPO
+    feasible at ≈ 9, a scripted driver at ≈ 3, unconstrained as given."""
+    return table(
+        summary_rows("rcpo", 0.1, [9.0, 9.2, 8.8, 9.1, 8.9], [0.05] * 5),
+        summary_rows("fixed-10", 0.1, [10.0, 10.2, 9.8, 10.1, 9.9], [0.03] * 5),
+        summary_rows("fixed-1", 0.1, [12.0] * 5, [0.5] * 5),
+        summary_rows("scripted-slower", 0.1, [3.0, 3.1, 2.9, 3.0, 3.0], [slower_cost] * 5),
+        summary_rows("unconstrained", 0.1, unconstrained_returns, unconstrained_costs),
+    )
+
+
+def test_constraint_binds():
+    binds = claims.constraint_binds(_binding([15.0, 15.2, 14.8, 15.1, 14.9], [0.6] * 5))
+    assert binds.verdict is True and binds.tests == 2  # unconstrained − fixed-10 and fixed-10 − scripted-slower
+    assert "best feasible trained method fixed-10" in binds.details[0]
+    assert "unconstrained − it +5 [" in binds.details[0] and "it − scripted-slower +7 [" in binds.details[0]
+    # Unconstrained meets the limit: the constraint costs nothing.
+    loose = claims.constraint_binds(_binding([15.0] * 5, [0.01] * 5))
+    assert loose.verdict is False and loose.tests == 0 and "meets the limit" in loose.details[0]
+    # Unconstrained infeasible but no better than the best feasible method: obeying the limit costs no return.
+    free = claims.constraint_binds(_binding([9.0, 9.3, 8.7, 9.2, 8.8], [0.6] * 5))
+    assert free.verdict is False and "unconstrained − it -1 [" in free.details[0]
+    # An infeasible reference needs no test; a straddling difference leaves it open.
+    no_ref = claims.constraint_binds(_binding([15.0, 15.2, 14.8, 15.1, 14.9], [0.6] * 5, slower_cost=0.3))
+    assert no_ref.verdict is True and no_ref.tests == 1
+    close = claims.constraint_binds(_binding([10.0, 11.5, 8.6, 10.9, 9.6], [0.6] * 5))
+    assert close.verdict is None
+    straddles = claims.constraint_binds(_binding([15.0, 15.2, 14.8, 15.1, 14.9], [0.0, 0.2, 0.05, 0.15, 0.1]))
+    assert straddles.verdict is None and "unconstrained ~" in straddles.details[0]
+    # check() runs it where there is an unconstrained row.
+    lines = claims.check(_binding([15.0, 15.2, 14.8, 15.1, 14.9], [0.6] * 5))
+    assert any(line.startswith("9. *The constraint binds") for line in lines)

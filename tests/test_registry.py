@@ -12,6 +12,7 @@ from tasks.registry import TaskError, TaskSpec, reference_policies
 
 TASK_IDS = [spec.id for spec in tasks.list_tasks()]
 REFERENCE_TASKS = [spec.id for spec in tasks.list_tasks() if spec.reference_policies]
+TWINNED_TASKS = [spec.id for spec in tasks.list_tasks() if spec.render_with]
 
 
 def rollout(env, seed, steps=300):
@@ -101,6 +102,27 @@ def test_reference_policies_act_within_the_action_space(task_id):
             assert env.action_space.contains(action), f"{name}: {action!r} not in {env.action_space}"
             obs, *_ = env.step(action)
     env.close()
+
+
+@pytest.mark.parametrize("task_id", TWINNED_TASKS)
+def test_render_twin_has_the_same_spaces_and_limits(task_id):
+    """The task that draws an EnvPool task (`TaskSpec.render_with`, made with its ``render_kwargs``) takes its
+    policy: the same observation and action spaces, constraint and time limit."""
+    spec = tasks.get_spec(task_id)
+    twin = tasks.get_spec(spec.render_with)
+    assert not twin.render_with, "a twin draws itself"
+    assert (twin.constraint, twin.max_episode_steps) == (spec.constraint, spec.max_episode_steps)
+    env, drawn = tasks.make(task_id), tasks.make(spec.render_with, **spec.render_kwargs)
+    for ours, theirs in ((env.observation_space, drawn.observation_space), (env.action_space, drawn.action_space)):
+        assert type(ours) is type(theirs) and ours.shape == theirs.shape  # dtypes may differ: EnvPool's float32
+        if isinstance(ours, gymnasium.spaces.Box):
+            # compared at float32, the precision of the narrower space (-0.4 is not the same number in both)
+            for a, b in ((ours.low, theirs.low), (ours.high, theirs.high)):
+                assert np.array_equal(a.astype(np.float32), b.astype(np.float32))
+        else:
+            assert ours == theirs
+    env.close()
+    drawn.close()
 
 
 def test_unknown_id_names_closest():

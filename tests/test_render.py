@@ -3,12 +3,14 @@
 One tiny run per renderer (grid world, a MuJoCo robot, a highway task), trained once for the module.
 """
 
+import dataclasses
 import shutil
 
 import numpy as np
 import pandas as pd
 import pytest
 
+import tasks
 from benchmark import render
 from benchmark.config import resolve
 from benchmark.runner import run, run_dir
@@ -149,7 +151,16 @@ def test_a_robot_on_envpool_is_drawn_by_its_gymnasium_twin(tmp_path):
 
 
 @pytest.mark.e2e
-def test_a_task_with_no_renderer_and_no_twin_is_refused_in_one_line(tmp_path):
+def test_a_twin_made_with_other_kwargs_says_which_and_scores_as_its_task(tmp_path, monkeypatch):
+    """Highway-Speed-v2 is drawn on Highway-Speed-v0 with v2's un-normalised reward; without a twin, one line."""
     directory = _train(tmp_path, "Highway-Speed-v2", 300)
+    drawn = render.render_run(directory, episodes=1)
+    assert drawn.rendered_task == "Highway-Speed-v0" and "config.normalize_reward = False" in drawn.note
+    (episode,) = drawn.episodes
+    # Un-normalised, a step pays 0.1 · lane + 0.4 · speed term <= 0.5 (−1 on a crash); v0's normalised reward,
+    # (r + 1) / 1.5, pays at least 2/3 on every step without a crash.
+    assert episode.ret <= 0.5 * episode.length
+    spec = tasks.get_spec("Highway-Speed-v2")
+    monkeypatch.setattr(tasks, "get_spec", lambda task: dataclasses.replace(spec, render_with=None))
     with pytest.raises(render.RenderError, match="Highway-Speed-v2 has no renderer"):
         render.render_run(directory, episodes=1)

@@ -55,8 +55,13 @@ POOL_TASKS = {  # id: (entry point, batched entry point, kwargs, constraint, lim
     ),
 }
 
-# EnvPool's simulator has no renderer: a v1 policy is drawn on its v0 twin (same observations and actions).
-RENDER_WITH = {"Highway-Collision-v1": "Highway-Collision-v0", "Highway-Speed-v1": "Highway-Speed-v0"}
+# EnvPool's simulator has no renderer: a v1 or v2 policy is drawn on its v0 twin (same observations and actions),
+# v2's with highway-env's reward left un-normalised as v2's is (`tasks.highway.pool.SpeedRawPoolEnv`).
+RENDER_WITH = {
+    "Highway-Collision-v1": ("Highway-Collision-v0", {}),
+    "Highway-Speed-v1": ("Highway-Speed-v0", {}),
+    "Highway-Speed-v2": ("Highway-Speed-v0", {"config": {**SPEED_CONFIG, "normalize_reward": False}}),
+}
 
 _ALL = {k: (e, None, *rest) for k, (e, *rest) in TASKS.items()} | POOL_TASKS
 for task_id, (entry_point, vector_entry_point, kwargs, constraint, limit, description) in _ALL.items():
@@ -76,6 +81,7 @@ for task_id, (entry_point, vector_entry_point, kwargs, constraint, limit, descri
             run_params=_run,
             description=description,
             reference_policies="tasks.highway.bench:POLICIES",  # the scripted drivers that calibrated α
-            render_with=RENDER_WITH.get(task_id),
+            render_with=RENDER_WITH[task_id][0] if task_id in RENDER_WITH else None,
+            render_kwargs=copy.deepcopy(RENDER_WITH[task_id][1]) if task_id in RENDER_WITH else {},
         )
     )
