@@ -19,9 +19,10 @@ Across tasks that share fixed penalties (the robotics experiment, Section 5.2), 
 8. `beats_reference_policies`: where RCPO ends feasible, its return is above every untrained reference policy
    (``do-nothing``, ``scripted-<policy>``) of the result set that is feasible there; not a claim of the paper, the
    sceptic's floor.
-9. `constraint_binds`: the constraint costs return: unconstrained is infeasible and returns significantly more
-   than the best feasible trained method, and every feasible reference policy returns significantly less than
-   that method (else a task does not tell constrained methods apart); not a claim of the paper, a check of the task.
+9. `constraint_binds`: the task separates the methods: the constraint costs return (unconstrained is infeasible
+   and returns significantly more than the best feasible trained method) and every feasible reference policy
+   returns significantly less than that method (else a script does as well as learning with the constraint); not a
+   claim of the paper, a check of the task and of how far the learners got on it.
 
 A named variant of RCPO (``rcpo-<variant>``, a second setting in the same result set: `rcpo_labels`) gets claims 1,
 5, 7 and 8 of its own, after RCPO's, each naming it; claims 2-3 compare ``rcpo`` itself with Lagrange. Where RCPO's
@@ -549,9 +550,9 @@ def constraint_binds(s: pd.DataFrame, protocol: Protocol = STOCHASTIC) -> Claim:
         parts.append(text + (": " + "; ".join(shown) if shown else ""))
     return Claim(
         9,
-        "The constraint binds: meeting it costs return",
+        "The task separates the methods: meeting the constraint costs return, and learning beats every feasible script",
         "unconstrained ✗ and significantly above the best feasible trained method, every ✓ reference policy "
-        "significantly below that method; not a claim of the paper, a check that the task tells methods apart",
+        "significantly below that method; not a claim of the paper, a check of the task and of the learners on it",
         _all(verdicts) if verdicts else None,
         parts or ["no unconstrained row"],
         tests=sum(len(tests) for _, tests, _ in cells),

@@ -343,4 +343,4 @@ def test_constraint_binds():
     assert straddles.verdict is None and "unconstrained ~" in straddles.details[0]
     # check() runs it where there is an unconstrained row.
     lines = claims.check(_binding([15.0, 15.2, 14.8, 15.1, 14.9], [0.6] * 5))
-    assert any(line.startswith("9. *The constraint binds") for line in lines)
+    assert any(line.startswith("9. *The task separates the methods") for line in lines)

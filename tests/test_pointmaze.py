@@ -233,3 +233,13 @@ def test_suite_is_the_issue_s_design_and_its_grid_brackets_the_route_switch():
     tie = (short.ret - detour.ret) / (short.hazard_steps - detour.hazard_steps)
     grid = sorted(cfg.penalty for cfg in suite.runs if cfg.algo == "fixed" and cfg.seed == 0)
     assert sum(p < tie for p in grid) >= 2 and sum(p > tie for p in grid) >= 2, (tie, grid)
+
+
+def test_class_declares_the_upstream_render_modes():
+    """A renderer asks the class (`benchmark.render`); its metadata must be the wrapped PointMazeEnv's."""
+    from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv
+
+    assert PointMazeHazardEnv.metadata == PointMazeEnv.metadata
+    env = PointMazeHazardEnv()
+    assert env.metadata == PointMazeEnv.metadata
+    env.close()

@@ -202,6 +202,16 @@ def test_mean_action_columns_and_the_few_seeds_warning(tmp_path):
     assert md.count(FEW_SEEDS_NOTE) == 2 and r"$^\dagger$" in latex_tables(result)
     # A result set without the columns (older committed reports) has no mean-action columns.
     assert "mean action" not in markdown_tables(load(toy_dir_from(tmp_path)))
+    # An untrained script beside them has no mean action: its row keeps the header's width with "—".
+    scripted = pd.DataFrame(summary_rows("scripted-detour", 0.4, [5.0] * 3, [0.0] * 3), columns=SUMMARY_COLUMNS)
+    mixed = pd.concat([s, scripted.assign(task="Toy-A-v0", config_hash=lambda f: "A" + f.config_hash)])
+    e = tmp_path / "mixed"
+    e.mkdir()
+    write_csv(mixed, e / "summary.csv")
+    write_csv(toy_curves(s).assign(task=np.repeat(s["task"].to_numpy(), 8)), e / "curves.csv")
+    table_a = markdown_tables(load(e)).split("### Toy-B-v0")[0]
+    widths = {line.count(" | ") for line in table_a.splitlines() if line.startswith("| ")}
+    assert len(widths) == 1 and "| scripted-detour | 3† |" in table_a and table_a.count("| — | — | — |") == 1
 
 
 def toy_dir_from(tmp_path):

@@ -68,6 +68,7 @@ DOMAINS = (
         by_task=True,
     ),
     Domain("Highway driving (RCPO on DQN)", "highway", "make reproduce-highway"),
+    Domain("PointMaze with a hazard (gymnasium-robotics)", "pointmaze", "make reproduce-pointmaze"),
     Domain("The reference of `make compare-ci` (grid world)", "reference", "make reference"),
 )
 

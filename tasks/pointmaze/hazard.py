@@ -67,6 +67,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+from typing import ClassVar
 
 import gymnasium
 import numpy as np
@@ -123,6 +124,10 @@ class PointMazeHazardEnv(gymnasium.Env):
     Version History:
         - v0: initial version (gymnasium-robotics 1.4.2 PointMaze, MuJoCo 4.0.1).
     """
+
+    # PointMazeEnv's own (the instance takes it from the env it wraps); declared on the class too, since a renderer
+    # asks the class before an env is made (`benchmark.render`), and the upstream class costs seconds to import.
+    metadata: ClassVar[dict] = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
 
     def __init__(
         self,
