@@ -25,7 +25,7 @@ RCPO := $(PY) -m benchmark
 PYTEST = $(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal
 CI_RUNS := .cache/compare-ci
 
-.PHONY: help setup demo test test-fast test-cluster lint format clean compare-ci reference readme reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco bench bench-baseline highway-fidelity robots-fidelity reproduce-highway report-highway reproduce-pointmaze report-pointmaze report-settle omnisafe-env peer-omnisafe velocity-fidelity
+.PHONY: help setup demo test test-fast test-cluster lint format clean compare-ci reference readme reproduce-gridworld report-gridworld reproduce-mujoco report-mujoco bench bench-baseline highway-fidelity robots-fidelity reproduce-highway report-highway reproduce-pointmaze report-pointmaze reproduce-velocity report-velocity report-settle omnisafe-env peer-omnisafe velocity-fidelity
 
 help:
 	@echo "make demo   - set up, then RCPO vs fixed penalties vs the exact optimum on the Mars rover -> results/demo/"
@@ -47,6 +47,8 @@ help:
 	@echo "make bench      - RCPO training vs env-only throughput per task; highway tasks vs highway-fast-v0; ours vs OmniSafe"
 	@echo "make bench-baseline BASELINE=DIR - Hopper-Torque-v2 training vs v1 on the checkout DIR (per CPU-second)"
 	@echo "make peer-omnisafe [PEER_TASKS=.. PEER_SEEDS=.. PEER_STEPS=.. PEER_EPOCH=..] - OmniSafe 0.5.0 (own env) -> run folders"
+	@echo "make reproduce-velocity - our RCPO, PID, PPO and OmniSafe's RCPO, PPO-Lag, CPPO-PID on the velocity tasks (resumable) -> results/velocity/"
+	@echo "make report-velocity - rebuild results/velocity/ from its committed runs (no training)"
 	@echo "make velocity-fidelity - fixed policies on our velocity tasks and Safety-Gymnasium's -> results/velocity-fidelity/"
 
 # (Re)create the venv when it is missing or older than the lock; install uv with pip if absent.
@@ -205,6 +207,21 @@ $(OMNISAFE_STAMP): benchmark/peers/omnisafe-overrides.txt
 	@touch $@
 
 omnisafe-env: $(OMNISAFE_STAMP)
+
+# Safety-Gymnasium's velocity tasks (issue 38): our suite (benchmark/suites/velocity.toml), then OmniSafe's RCPO,
+# PPO-Lag and CPPO-PID on the same six tasks at the same budget and 3 seeds (make peer-omnisafe, its own environment),
+# into one result set -> results/velocity/. Resumable: the finished run folders (with their weights) are committed
+# under results/velocity/runs and skipped, ours by the sweep and OmniSafe's by the peer runner.
+VELOCITY_TASKS = Hopper-Velocity-v1 Walker2d-Velocity-v1 HalfCheetah-Velocity-v1 Swimmer-Velocity-v1 \
+	Humanoid-Velocity-v1 Ant-Velocity-v1
+reproduce-velocity: $(STAMP) $(OMNISAFE_STAMP)
+	$(RCPO) sweep benchmark/suites/velocity.toml --workers $(WORKERS) --out results/velocity/runs
+	$(MAKE) peer-omnisafe PEER_TASKS="$(VELOCITY_TASKS)" PEER_SEEDS="0 1 2" PEER_OUT=results/velocity/runs
+	$(RCPO) report results/velocity/runs --suite benchmark/suites/velocity.toml --out results/velocity $(GALLERY) \
+		--title "Safety-Gymnasium's velocity tasks: RCPO, PID-Lagrangian and PPO beside OmniSafe's RCPO, PPO-Lag and CPPO-PID"
+
+report-velocity: $(STAMP)
+	$(RCPO) report results/velocity
 
 # Zero and random actions, 100 seeded episodes each, on our six velocity tasks and Safety-Gymnasium's (stepped in
 # OmniSafe's environment). VELOCITY_POLICIES="zero random trained" adds our unconstrained PPO (300k steps, seed 100;
