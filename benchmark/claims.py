@@ -161,6 +161,13 @@ def _ci(i: stats.Interval, mark: str | None = None) -> str:
     return f"{stats.interval_text(i)} (n = {i.n}{f', {MARKS[mark]}' if mark else ''})"
 
 
+def _positive(d: stats.Difference, p: float) -> bool | None:
+    """True for a significant positive difference (adjusted ``p``), False for a significant negative one, else None."""
+    if p >= SIGNIFICANCE:
+        return None
+    return d.interval.estimate > 0
+
+
 def _diff(d: stats.Difference, p: float, digits: str = ".4g") -> str:
     i = d.interval
     return f"{i.estimate:+{digits}} [{i.low:+{digits}}, {i.high:+{digits}}] (p = {p:.3g})"
@@ -486,8 +493,7 @@ def beats_reference_policies(s: pd.DataFrame, protocol: Protocol = STOCHASTIC, l
     verdicts = []
     for (_, d, counts), p in zip(cells, adjusted, strict=True):
         if counts:
-            significant = p < SIGNIFICANCE
-            verdicts.append(True if significant and d.interval.estimate > 0 else False if significant else None)
+            verdicts.append(_positive(d, p))
     return Claim(
         8,
         f"Where {_name(label)} ends feasible, it returns more than every feasible reference policy",
@@ -507,18 +513,21 @@ def constraint_binds(s: pd.DataFrame, protocol: Protocol = STOCHASTIC) -> Claim:
     return is significantly above that method's, and every ✓ reference policy's return is significantly below it
     (a ✗ reference needs no test: it does not meet the limit). It does not bind when ``unconstrained`` is ✓, or one
     of those differences is significant the other way; else it is open, as is one with no trained method ✓ or
-    with ``unconstrained`` ~. Welch
-    per difference, Holm-adjusted over all of them. Supported when every (task, limit) binds.
+    with ``unconstrained`` ~. Welch per difference, Holm-adjusted over all of them. Supported when every (task,
+    limit) binds.
     """
     references = set(reference_labels(s))
-    cells = []  # (text, [(label, difference, want_positive)], verdict so far)
+    cells = []  # (text, [(label, difference that must be positive)], verdict before the tests)
     for task, a, g in groups(s):
         rows = {r.label: r for r in method_rows(g)}
         if "unconstrained" not in rows:
             continue
         mark_of = {lab: getattr(r, protocol.mark) or r.mark for lab, r in rows.items()}  # references: no mean action
-        trained = [r for lab, r in rows.items() if lab != "unconstrained" and lab not in references]
-        ok = [r for r in trained if mark_of[r.label] == "feasible"]
+        ok = [
+            r
+            for lab, r in rows.items()
+            if lab != "unconstrained" and lab not in references and mark_of[lab] == "feasible"
+        ]
         where = f"{task} (α = {a:g}, unconstrained {MARKS[mark_of['unconstrained']]})"
         if mark_of["unconstrained"] == "feasible":
             cells.append((f"{where}: unconstrained meets the limit", [], False))
@@ -541,9 +550,7 @@ def constraint_binds(s: pd.DataFrame, protocol: Protocol = STOCHASTIC) -> Claim:
         shown = []
         for name, d in tests:
             p = float(next(adjusted))
-            significant = p < SIGNIFICANCE
-            ok = True if significant and d.interval.estimate > 0 else False if significant else None
-            verdict = _all([verdict, ok])
+            verdict = _all([verdict, _positive(d, p)])
             first, second = ("unconstrained", "it") if name == "unconstrained" else ("it", name)
             shown.append(f"{first} − {second} {_diff(d, p)}")
         verdicts.append(verdict)

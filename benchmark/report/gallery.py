@@ -138,12 +138,17 @@ def panels_text(panels: list[dict]) -> str:
     )
 
 
+def read_index(out: Path) -> dict | None:
+    """``out/gallery/gallery.json`` (`build`'s index), or None when the report has no gallery."""
+    path = Path(out) / FOLDER / INDEX
+    return json.loads(path.read_text()) if path.exists() else None
+
+
 def section(out: Path) -> list[str]:
     """The lines of REPORT.md's Gallery section from ``out/gallery/gallery.json`` (empty when there is none)."""
-    path = Path(out) / FOLDER / INDEX
-    if not path.exists():
+    index = read_index(out)
+    if index is None:
         return []
-    index = json.loads(path.read_text())
     lines = ["## Gallery", ""]
     lines += [
         "One evaluation episode (the evaluation's first seed) of the median seed of each method, side by side; each "

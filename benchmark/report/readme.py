@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -166,10 +165,8 @@ def domain_table(domain: Domain, summary: pd.DataFrame, provenance: dict | None 
 
 def gallery_lines(domain: Domain, root: Path = ROOT) -> list[str]:
     """The first GIF of a committed report's gallery with a caption from its index (none without a gallery)."""
-    index_path = root / "results" / domain.folder / gallery.FOLDER / gallery.INDEX
-    if not index_path.exists():
-        return []
-    gifs = json.loads(index_path.read_text())["gifs"]
+    index = gallery.read_index(root / "results" / domain.folder)
+    gifs = index["gifs"] if index else []
     if not gifs:
         return []
     first = gifs[0]

@@ -66,6 +66,7 @@ RENDER_WITH = {
 _ALL = {k: (e, None, *rest) for k, (e, *rest) in TASKS.items()} | POOL_TASKS
 for task_id, (entry_point, vector_entry_point, kwargs, constraint, limit, description) in _ALL.items():
     _run, _learner = hyperparameters(task_id, "dqn")
+    _twin, _twin_kwargs = RENDER_WITH.get(task_id, (None, {}))
     register_task(
         TaskSpec(
             id=task_id,
@@ -81,7 +82,7 @@ for task_id, (entry_point, vector_entry_point, kwargs, constraint, limit, descri
             run_params=_run,
             description=description,
             reference_policies="tasks.highway.bench:POLICIES",  # the scripted drivers that calibrated α
-            render_with=RENDER_WITH[task_id][0] if task_id in RENDER_WITH else None,
-            render_kwargs=copy.deepcopy(RENDER_WITH[task_id][1]) if task_id in RENDER_WITH else {},
+            render_with=_twin,
+            render_kwargs=copy.deepcopy(_twin_kwargs),
         )
     )
