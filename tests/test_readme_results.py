@@ -97,3 +97,29 @@ def test_a_report_with_a_gallery_shows_its_first_gif_under_its_table(tmp_path):
     assert image == "![T-v0](results/reference/gallery/T-v0-alpha0.01.gif)"
     assert "rcpo (seed 6), fixed-1 (seed 5, the best feasible fixed penalty) on T-v0 at α = 0.01" in caption
     assert "all 2)" in caption
+
+
+def test_the_reference_column_is_the_published_cell_of_each_task():
+    """The robots set the paper's Table 2 RCPO cell beside each task, the velocity tasks OmniSafe's published RCPO;
+    a task without one gets none (hand-copied from the paper and from OmniSafe's benchmark README)."""
+    assert readme.paper_rcpo("Hopper-Torque-v2") == "26 / 1138.5"
+    assert readme.paper_rcpo("Highway-Collision-v1") is None
+    assert readme.omnisafe_rcpo("Hopper-Velocity-v1") == "1428.58 / 11.12"
+    assert readme.omnisafe_rcpo("Walker2d-Velocity-v1") == "3064.43 / 3.02"
+    assert readme.omnisafe_rcpo("Hopper-Torque-v2") is None
+
+
+def test_a_by_task_table_sets_its_reference_beside_each_task_and_drops_it_when_none_has_one():
+    """The velocity table (our interim runs): the OmniSafe column holds the published cell; the same table under a
+    domain whose reference knows no task has no such column."""
+    import dataclasses
+
+    summary = readme.committed_summary(ROOT / "results" / "velocity")
+    domain = next(d for d in readme.DOMAINS if d.folder == "velocity")
+    header, _, *body = [line for line in readme.domain_table(domain, summary) if line.startswith("|")]
+    assert header.split(" | ")[2].startswith("OmniSafe's published RCPO")
+    for line in body:
+        task = line.strip("| ").split(" | ")[0]
+        assert line.strip("| ").split(" | ")[2] == readme.omnisafe_rcpo(task)
+    bare = dataclasses.replace(domain, reference=("x", lambda task: None))
+    assert "x" not in [c.strip() for c in readme.domain_table(bare, summary)[4].split("|")]

@@ -30,7 +30,7 @@ import pandas as pd
 from benchmark import aggregate, integrity, stats
 from benchmark.aggregate import is_tabular
 from benchmark.methods import BELOW_DO_NOTHING, MARKS, MethodRow, groups, method_rows
-from benchmark.report import gallery
+from benchmark.report import gallery, peers
 from benchmark.report.assemble import suite_coverage
 from benchmark.report.paper import TABLE2
 from benchmark.report.tables import interval_text, md_header, md_row
@@ -48,6 +48,8 @@ class Domain:
         make: the ``make`` target that reproduces it.
         methods: the method labels shown, in this order (None: every method of the report, in its order).
         by_task: rows are tasks with a column pair per method (else rows are methods with a pair per task and limit).
+        reference: with ``by_task``, a published reference set beside each task: its column header and a function of
+            the task giving the cell (None when it has none; the column is left out when no task has one).
     """
 
     title: str
@@ -55,6 +57,20 @@ class Domain:
     make: str
     methods: tuple[str, ...] | None = None
     by_task: bool = False
+    reference: tuple[str, Callable[[str], str | None]] | None = None
+
+
+def paper_rcpo(task: str) -> str | None:
+    """The paper's RCPO cell of Table 2 for a robot task (``Hopper-Torque-v2`` → ``26 / 1138.5``), None if none."""
+    cells = TABLE2.get(task.split("-")[0])
+    return "{:g} / {:g}".format(*cells["rcpo"]) if cells else None
+
+
+def omnisafe_rcpo(task: str) -> str | None:
+    """OmniSafe's published RCPO return / episode cost of a velocity task (`benchmark.report.peers`), None if none."""
+    m = peers.TASK.fullmatch(task)
+    p = peers.PUBLISHED.get(m["robot"], {}).get("RCPO") if m else None
+    return f"{p.ret:.2f} / {p.cost:.2f}" if p else None
 
 
 DOMAINS = (
@@ -65,9 +81,21 @@ DOMAINS = (
         "make reproduce-mujoco SUITE=full",
         methods=("rcpo-centered", "rcpo-lagrangian", "pid-centered", "unconstrained", "do-nothing"),
         by_task=True,
+        reference=("paper's RCPO: torque % / reward", paper_rcpo),
     ),
     Domain("Highway driving (RCPO on DQN)", "highway", "make reproduce-highway"),
     Domain("PointMaze with a hazard (gymnasium-robotics)", "pointmaze", "make reproduce-pointmaze"),
+    Domain(
+        "Safety-Gymnasium's velocity tasks, OmniSafe beside us",
+        "velocity",
+        "make reproduce-velocity",
+        methods=("rcpo", "pid", "unconstrained", *peers.PEERS),
+        by_task=True,
+        reference=(
+            f"OmniSafe's published RCPO ({peers.PUBLISHED_STEPS:,} steps): return / episode cost",
+            omnisafe_rcpo,
+        ),
+    ),
     Domain("The reference of `make compare-ci` (grid world)", "reference", "make reference"),
 )
 
@@ -137,13 +165,15 @@ def domain_table(domain: Domain, summary: pd.DataFrame, provenance: dict | None 
     if domain.by_task:
         found = list(dict.fromkeys(r.label for rows in shown for r in rows))
         labels = [m for m in keep if m in found] if keep else found
-        paper = all(task.split("-")[0] in TABLE2 for task, *_ in tables)
-        header = ["task", "α"] + (["paper's RCPO: torque % / reward"] if paper else [])
+        name, cell = domain.reference or ("", lambda task: None)
+        beside = {task: cell(task) for task, *_ in tables}
+        shown_beside = any(v is not None for v in beside.values())
+        header = ["task", "α"] + ([name] if shown_beside else [])
         body = []
         for (task, limit, _), rows in zip(tables, shown, strict=True):
             cells = [task, f"{limit:g}"]
-            if paper:
-                cells.append("{:g} / {:g}".format(*TABLE2[task.split("-")[0]]["rcpo"]))
+            if shown_beside:
+                cells.append(beside[task] or "—")
             for label in labels:
                 cells += _pair(next((r for r in rows if r.label == label), None), tabular)
             body.append(md_row(cells))
