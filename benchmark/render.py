@@ -14,6 +14,7 @@
   with the same seeds (made with ``TaskSpec.render_kwargs`` where the twin's defaults differ: Highway-Speed-v2's
   un-normalised reward), so the episodes are that simulator's, not those the evaluation drove (said in
   `Rendered.note`). A task with neither is refused with one line.
+- **Camera.** A robot is drawn by its model's ``track`` camera, which follows it (`follow`); PointMaze from above.
 - **Overlay.** A band under each frame: step, running return and cost, and λ (the run's final multiplier).
 - **Encoding.** imageio: ``.mp4`` through imageio-ffmpeg, ``.gif`` through pillow (``uv sync --extra render``).
 """
@@ -36,6 +37,7 @@ GL_BACKENDS = ("egl", "osmesa")  # headless ones, in the order tried (egl: Mesa'
 GL_PACKAGES = "libegl1 libgl1-mesa-dri (MUJOCO_GL=egl) or libosmesa6 (MUJOCO_GL=osmesa)"
 ROBOT_SIZE = 240  # MuJoCo frames are drawn at this width and height (the software rasteriser's cost grows with it)
 BAND = 22  # pixels of the overlay band under a frame
+GIF_COLORS = 64  # one palette for a whole GIF (`gif_frames`)
 GIF_FPS = 25  # GIF delays are in 10 ms units and viewers slow anything under 20 ms: faster tasks are shown slower
 
 
@@ -128,6 +130,24 @@ def _mujoco_renderers(env, depth: int = 3) -> list[Any]:
                 (found if isinstance(value, MujocoRenderer) else nxt).append(value)
         layer = nxt
     return found
+
+
+def follow(renderer) -> int:
+    """Draw with the model's own tracking camera (``track``) where the renderer would use the free camera.
+
+    gymnasium 1.4's MuJoCo renderer, given no camera, uses the free camera with the robot's default camera config;
+    MuJoCo's free camera looks at a fixed point (it ignores the config's ``trackbodyid``, and HalfCheetah's, Ant's
+    and Swimmer's configs name no body), so a robot that walks leaves the frame within a few hundred steps. Every
+    gymnasium robot model carries a ``track`` camera (``mode="trackcom"``: it follows the centre of mass from the
+    side), the camera gymnasium's renderer used by default before. A model without one (PointMaze's top-down view)
+    keeps the free camera. Returns the camera id drawn with (-1: the free camera).
+    """
+    import mujoco
+
+    track = mujoco.mj_name2id(renderer.model, mujoco.mjtObj.mjOBJ_CAMERA, "track")
+    if renderer.camera_id == -1 and track != -1:
+        renderer.camera_id = track
+    return renderer.camera_id
 
 
 @functools.cache
@@ -248,6 +268,7 @@ def render_run(
             gl_backend()
             for renderer in renderers:
                 renderer.width = renderer.height = size
+                follow(renderer)
         fps = float(env.metadata.get("render_fps") or 30)
         policy.seed(stream_seed(cfg.seed, "eval-policy", cfg.seed_scheme))
         drawn = []
@@ -312,6 +333,21 @@ def _episode(env, policy, mode: str, seed: int, multiplier: float, every: int, t
     return episode
 
 
+def gif_frames(frames: Sequence[np.ndarray], colors: int = GIF_COLORS, samples: int = 8) -> list[np.ndarray]:
+    """``frames`` mapped onto one palette of at most ``colors`` colours, without dithering.
+
+    A robot's floor scrolls under a camera that follows it, so most pixels change from frame to frame; pillow's
+    default per-frame palette with dithering then turns them into noise that LZW compresses badly. The palette is
+    median-cut from ``samples`` frames spread over the episode, so it is the same for the same frames.
+    """
+    from PIL import Image
+
+    picked = [frames[i] for i in np.linspace(0, len(frames) - 1, min(samples, len(frames))).round().astype(int)]
+    palette = Image.fromarray(np.concatenate(picked)[..., :3]).quantize(colors, method=Image.Quantize.MEDIANCUT)
+    quantized = (Image.fromarray(f[..., :3]).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames)
+    return [np.asarray(q.convert("RGB")) for q in quantized]
+
+
 def write_video(path: Path, frames: Sequence[np.ndarray], fps: float) -> Path:
     """Encode ``frames`` (equal shapes, uint8 RGB) as ``.mp4`` (H.264, imageio-ffmpeg) or ``.gif`` (pillow).
 
@@ -328,7 +364,7 @@ def write_video(path: Path, frames: Sequence[np.ndarray], fps: float) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() == ".gif":
         # loop=0: repeat forever; the delay is per frame, in ms.
-        imageio.mimwrite(path, list(frames), format="GIF", duration=1000 / min(fps, GIF_FPS), loop=0)
+        imageio.mimwrite(path, gif_frames(frames), format="GIF", duration=1000 / min(fps, GIF_FPS), loop=0)
         return path
     try:
         import imageio_ffmpeg  # noqa: F401

@@ -83,3 +83,12 @@ def test_gallery_of_a_tiny_sweep_is_one_gif_linked_from_the_report(tmp_path):
     # Rebuilt from its tables without --gallery, the report still links the gallery it has.
     write_report(tmp_path / "report", frontier_points=0)
     assert "](gallery/GridWorld-MarsRover-v0.gif)" in (tmp_path / "report" / "REPORT.md").read_text()
+
+
+def test_the_stride_bounds_the_longest_evaluation_episode_by_max_frames(tmp_path):
+    """Eval episodes of 120 and 1,000 steps: every ceil(1000 / 60) = 17th step, whichever policy had the long one."""
+    assert gallery.MAX_FRAMES == 60
+    pd.DataFrame({"policy": ["stochastic", "deterministic"], "length": [120, 1000]}).to_csv(tmp_path / "eval.csv")
+    assert gallery._stride(tmp_path) == 17
+    pd.DataFrame({"policy": ["stochastic"], "length": [45]}).to_csv(tmp_path / "eval.csv")
+    assert gallery._stride(tmp_path) == 1

@@ -164,3 +164,47 @@ def test_a_twin_made_with_other_kwargs_says_which_and_scores_as_its_task(tmp_pat
     monkeypatch.setattr(tasks, "get_spec", lambda task: dataclasses.replace(spec, render_with=None))
     with pytest.raises(render.RenderError, match="Highway-Speed-v2 has no renderer"):
         render.render_run(directory, episodes=1)
+
+
+ROBOTS = ["Hopper", "Walker2d", "HalfCheetah", "Swimmer", "Humanoid", "Ant"]
+
+
+@pytest.mark.parametrize("task", [f"{r}-Torque-v1" for r in ROBOTS] + ["PointMaze-Hazard-v0"])
+def test_a_robot_is_drawn_by_a_camera_that_follows_it(task):
+    """gymnasium's default free camera stays where the robot started; `render.follow` picks the model's ``track``
+    camera, whose position moves with the robot when its root is moved 5 m along x. PointMaze keeps its free,
+    top-down camera (its model has no ``track``)."""
+    import mujoco
+
+    env = tasks.make(task, render_mode="rgb_array")
+    try:
+        (renderer,) = render._mujoco_renderers(env)
+        assert renderer.camera_id == -1  # gymnasium's choice: the free camera
+        camera = render.follow(renderer)
+        if task.startswith("PointMaze"):
+            assert camera == -1
+            return
+        assert mujoco.mj_id2name(renderer.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) == "track"
+        model, data = renderer.model, renderer.data
+        env.reset(seed=0)
+        mujoco.mj_forward(model, data)
+        before = data.cam_xpos[camera].copy()
+        data.qpos[0] += 5.0  # every robot's first joint is its root's x (a slide or the free joint's x)
+        mujoco.mj_forward(model, data)
+        assert data.cam_xpos[camera][0] - before[0] == pytest.approx(5.0, abs=1e-6)
+    finally:
+        env.close()
+
+
+def test_gif_frames_share_one_palette_of_at_most_gif_colors_and_repeat_exactly():
+    """A smooth gradient of 4,096 colours becomes at most `GIF_COLORS` across all frames, shapes kept, the same output
+    for the same frames, and a frame of few colours keeps them exactly (no dithering noise added)."""
+    ramp = np.linspace(0, 255, 64 * 64).reshape(64, 64)
+    noisy = [np.stack([ramp, ramp.T, np.roll(ramp, k, axis=0)], axis=-1).astype(np.uint8) for k in range(0, 40, 8)]
+    flat = np.zeros((64, 64, 3), np.uint8)
+    flat[:32] = (200, 30, 30)
+    out = render.gif_frames([*noisy, flat])
+    assert [f.shape for f in out] == [f.shape for f in [*noisy, flat]]
+    assert len(np.unique(np.concatenate(out).reshape(-1, 3), axis=0)) <= render.GIF_COLORS
+    assert all(np.array_equal(a, b) for a, b in zip(out, render.gif_frames([*noisy, flat]), strict=True))
+    assert len(np.unique(out[-1].reshape(-1, 3), axis=0)) == 2

@@ -65,10 +65,13 @@ def picks(summary: pd.DataFrame) -> list[dict]:
 
 
 def _stride(directory: Path) -> int:
-    """Keep every n-th frame so the evaluation's first episode gives at most `MAX_FRAMES` frames."""
-    evaluation = pd.read_csv(directory / "eval.csv")
-    first = evaluation[evaluation["policy"] == evaluation["policy"].iloc[0]]["length"].iloc[0]
-    return max(1, math.ceil(int(first) / MAX_FRAMES))
+    """Keep every n-th frame so the run's longest evaluation episode would give at most `MAX_FRAMES` frames.
+
+    The drawn episode is not known before it is drawn (a twin simulator's, or new draws of a stochastic policy), so
+    the bound is the longest episode the evaluation saw.
+    """
+    longest = int(pd.read_csv(directory / "eval.csv")["length"].max())
+    return max(1, math.ceil(longest / MAX_FRAMES))
 
 
 def _side_by_side(panels: list[list[np.ndarray]]) -> list[np.ndarray]:
