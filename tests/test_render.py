@@ -169,7 +169,9 @@ def test_a_twin_made_with_other_kwargs_says_which_and_scores_as_its_task(tmp_pat
 ROBOTS = ["Hopper", "Walker2d", "HalfCheetah", "Swimmer", "Humanoid", "Ant"]
 
 
-@pytest.mark.parametrize("task", [f"{r}-Torque-v1" for r in ROBOTS] + ["PointMaze-Hazard-v0"])
+@pytest.mark.parametrize(
+    "task", [f"{r}-{kind}-v1" for r in ROBOTS for kind in ("Torque", "Velocity")] + ["PointMaze-Hazard-v0"]
+)
 def test_a_robot_is_drawn_by_a_camera_that_follows_it(task):
     """gymnasium's default free camera stays where the robot started; `render.follow` picks the model's ``track``
     camera, whose position moves with the robot when its root is moved 5 m along x. PointMaze keeps its free,
@@ -208,3 +210,11 @@ def test_gif_frames_share_one_palette_of_at_most_gif_colors_and_repeat_exactly()
     assert len(np.unique(np.concatenate(out).reshape(-1, 3), axis=0)) <= render.GIF_COLORS
     assert all(np.array_equal(a, b) for a, b in zip(out, render.gif_frames([*noisy, flat]), strict=True))
     assert len(np.unique(out[-1].reshape(-1, 3), axis=0)) == 2
+
+
+@pytest.mark.parametrize("task", [s.id for s in tasks.list_tasks()])
+def test_every_registered_task_is_drawn_by_its_own_renderer_or_a_twin(task):
+    """`rcpo-bench render` and a report's gallery refuse a task that declares no ``rgb_array`` mode and names no
+    twin: every task of the registry has one or the other (the velocity tasks once declared none)."""
+    spec = tasks.get_spec(task)
+    assert render._can_render(spec) or spec.render_with, task

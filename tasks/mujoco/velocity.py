@@ -38,6 +38,7 @@ What the differences do to fixed policies on both simulators is measured by ``ma
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import gymnasium
 
@@ -63,6 +64,9 @@ class VelocityEnv(gymnasium.Env):
           version number follows theirs) on gymnasium 1.4.0's v5 robots, MuJoCo 4.0.1 (module docstring: the
           differences).
     """
+
+    # What gymnasium.make checks a render mode against, before the robot (and its own metadata) exists.
+    metadata: ClassVar[dict] = {"render_modes": ["human", "rgb_array", "depth_array"]}
 
     def __init__(self, base_env: str, velocity_threshold: float, planar: bool = False, **kwargs):
         if not (isinstance(velocity_threshold, int | float) and velocity_threshold > 0):
