@@ -33,10 +33,9 @@ Version History:
 
 from __future__ import annotations
 
-from typing import ClassVar
-
-import gymnasium
 import numpy as np
+
+from tasks.mujoco.robot import RobotEnv
 
 
 def torque_weights(low: np.ndarray, high: np.ndarray) -> np.ndarray:
@@ -44,7 +43,7 @@ def torque_weights(low: np.ndarray, high: np.ndarray) -> np.ndarray:
     return 1.0 / (np.maximum(np.abs(low), np.abs(high)) * low.size)
 
 
-class TorqueEnv(gymnasium.Env):
+class TorqueEnv(RobotEnv):
     """A v5 MuJoCo robot without control cost in the reward, reporting the normalised torque in ``info["cost"]``.
 
     - Observation and action spaces: the robot's (``base_env``); actions are clipped to the action box.
@@ -63,26 +62,13 @@ class TorqueEnv(gymnasium.Env):
         - v0: initial version (gymnasium 1.4.0 v5 robots, MuJoCo 4.0.1), calibrated limits.
     """
 
-    # What gymnasium.make checks a render mode against, before the robot (and its own metadata) exists.
-    metadata: ClassVar[dict] = {"render_modes": ["human", "rgb_array", "depth_array"]}
-
     def __init__(self, base_env: str, **kwargs):
         if "ctrl_cost_weight" in kwargs:
             raise ValueError("ctrl_cost_weight is fixed to 0 on torque tasks: torque is the constraint, not a reward")
-        # The task's own gymnasium.make adds the time limit and the checkers; the robot inside is the bare env.
-        self.robot = gymnasium.make(base_env, ctrl_cost_weight=0.0, **kwargs).unwrapped
-        self.observation_space = self.robot.observation_space
-        self.action_space = self.robot.action_space
-        self.metadata = self.robot.metadata
-        self.render_mode = self.robot.render_mode
+        super().__init__(base_env, ctrl_cost_weight=0.0, **kwargs)
         self._low = self.action_space.low.astype(np.float64)
         self._high = self.action_space.high.astype(np.float64)
         self._weights = torque_weights(self._low, self._high)  # numpy's mean would cost ~10 µs a step here
-
-    def reset(self, *, seed=None, options=None):
-        """Reset the robot (seeding its generator when ``seed`` is given)."""
-        super().reset(seed=seed)
-        return self.robot.reset(seed=seed, options=options)
 
     def step(self, action):
         """Step with the action clipped to the box; ``info["cost"]`` is its mean normalised absolute value."""
@@ -90,11 +76,3 @@ class TorqueEnv(gymnasium.Env):
         obs, reward, terminated, truncated, info = self.robot.step(applied)
         info["cost"] = float(np.abs(applied) @ self._weights)
         return obs, float(reward), terminated, truncated, info
-
-    def render(self):
-        """The robot's rendering."""
-        return self.robot.render()
-
-    def close(self):
-        """Close the robot."""
-        self.robot.close()

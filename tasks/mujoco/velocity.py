@@ -38,12 +38,11 @@ What the differences do to fixed policies on both simulators is measured by ``ma
 from __future__ import annotations
 
 import math
-from typing import ClassVar
 
-import gymnasium
+from tasks.mujoco.robot import RobotEnv
 
 
-class VelocityEnv(gymnasium.Env):
+class VelocityEnv(RobotEnv):
     """A v5 MuJoCo robot with its own reward, charged ``info["cost"] = 1`` on each step faster than a threshold.
 
     - Observation and action spaces: the robot's (``base_env`` with ``kwargs``); actions go to the robot as given
@@ -65,25 +64,12 @@ class VelocityEnv(gymnasium.Env):
           differences).
     """
 
-    # What gymnasium.make checks a render mode against, before the robot (and its own metadata) exists.
-    metadata: ClassVar[dict] = {"render_modes": ["human", "rgb_array", "depth_array"]}
-
     def __init__(self, base_env: str, velocity_threshold: float, planar: bool = False, **kwargs):
         if not (isinstance(velocity_threshold, int | float) and velocity_threshold > 0):
             raise ValueError(f"velocity_threshold {velocity_threshold!r} must be a number > 0")
-        # The task's own gymnasium.make adds the time limit and the checkers; the robot inside is the bare env.
-        self.robot = gymnasium.make(base_env, **kwargs).unwrapped
+        super().__init__(base_env, **kwargs)
         self.velocity_threshold = float(velocity_threshold)
         self.planar = bool(planar)
-        self.observation_space = self.robot.observation_space
-        self.action_space = self.robot.action_space
-        self.metadata = self.robot.metadata
-        self.render_mode = self.robot.render_mode
-
-    def reset(self, *, seed=None, options=None):
-        """Reset the robot (seeding its generator when ``seed`` is given)."""
-        super().reset(seed=seed)
-        return self.robot.reset(seed=seed, options=options)
 
     def speed(self, info: dict) -> float:
         """The step's measured speed from the robot's ``info``: ẋ, or ‖(ẋ, ẏ)‖ when ``planar``."""
@@ -96,11 +82,3 @@ class VelocityEnv(gymnasium.Env):
         obs, reward, terminated, truncated, info = self.robot.step(action)
         info["cost"] = float(self.speed(info) > self.velocity_threshold)
         return obs, float(reward), terminated, truncated, info
-
-    def render(self):
-        """The robot's rendering."""
-        return self.robot.render()
-
-    def close(self):
-        """Close the robot."""
-        self.robot.close()
