@@ -14,7 +14,8 @@
   with the same seeds (made with ``TaskSpec.render_kwargs`` where the twin's defaults differ: Highway-Speed-v2's
   un-normalised reward), so the episodes are that simulator's, not those the evaluation drove (said in
   `Rendered.note`). A task with neither is refused with one line.
-- **Camera.** A robot is drawn by its model's ``track`` camera, which follows it (`follow`); PointMaze from above.
+- **Camera.** A robot is drawn by its model's ``track`` camera, which follows it (`follow`), over a floor of
+  coarser checks (`coarse_floor`); PointMaze from above, as its model draws it.
 - **Overlay.** A band under each frame: step, running return and cost, and λ (the run's final multiplier).
 - **Encoding.** imageio: ``.mp4`` through imageio-ffmpeg, ``.gif`` through pillow (``uv sync --extra render``).
 """
@@ -38,6 +39,7 @@ GL_PACKAGES = "libegl1 libgl1-mesa-dri (MUJOCO_GL=egl) or libosmesa6 (MUJOCO_GL=
 ROBOT_SIZE = 240  # MuJoCo frames are drawn at this width and height (the software rasteriser's cost grows with it)
 BAND = 22  # pixels of the overlay band under a frame
 GIF_COLORS = 64  # one palette for a whole GIF (`gif_frames`)
+FLOOR_CHECKS = 4  # a robot's floor is drawn with checks this many times wider (`coarse_floor`)
 GIF_FPS = 25  # GIF delays are in 10 ms units and viewers slow anything under 20 ms: faster tasks are shown slower
 
 
@@ -148,6 +150,23 @@ def follow(renderer) -> int:
     if renderer.camera_id == -1 and track != -1:
         renderer.camera_id = track
     return renderer.camera_id
+
+
+def coarse_floor(model, factor: float = FLOOR_CHECKS) -> list[int]:
+    """Draw the checks of ``model``'s floor (the materials of its plane geoms) ``factor`` times wider.
+
+    Under a camera that follows a robot the floor scrolls through every frame, and its fine checks (about a third of
+    a metre on gymnasium's robots) alias into noise towards the horizon: most of a robot GIF's bytes. Wider checks
+    still show how fast the robot moves and compress better. A material's ``texrepeat`` only enters drawing, never
+    MuJoCo's physics, so the episodes are the same. Returns the ids of the materials changed.
+    """
+    import mujoco
+
+    planes = model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE
+    changed = sorted({int(m) for m in model.geom_matid[planes] if m >= 0})
+    for material in changed:
+        model.mat_texrepeat[material] /= factor
+    return changed
 
 
 @functools.cache
@@ -268,7 +287,8 @@ def render_run(
             gl_backend()
             for renderer in renderers:
                 renderer.width = renderer.height = size
-                follow(renderer)
+                if follow(renderer) != -1:
+                    coarse_floor(renderer.model)
         fps = float(env.metadata.get("render_fps") or 30)
         policy.seed(stream_seed(cfg.seed, "eval-policy", cfg.seed_scheme))
         drawn = []

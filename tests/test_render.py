@@ -198,6 +198,33 @@ def test_a_robot_is_drawn_by_a_camera_that_follows_it(task):
         env.close()
 
 
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_the_coarse_floor_widens_only_the_floor_s_checks_and_leaves_the_physics_alone(robot):
+    """`render.coarse_floor` divides the texture repeat of the floor's material (the plane geom's) by
+    `FLOOR_CHECKS` and of no other material; the same seeded actions then give the same observations bit for bit."""
+    import mujoco
+
+    env = tasks.make(f"{robot}-Torque-v1", render_mode="rgb_array")
+    try:
+        (renderer,) = render._mujoco_renderers(env)
+        model = renderer.model
+        floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+
+        def rollout():
+            obs, _ = env.reset(seed=3)
+            actions = np.random.default_rng(3).uniform(-1, 1, (50, *env.action_space.shape))
+            return np.stack([obs] + [env.step(a)[0] for a in actions])
+
+        before, repeat = rollout(), model.mat_texrepeat.copy()
+        assert render.coarse_floor(model) == [model.geom_matid[floor]]
+        expected = repeat.copy()
+        expected[model.geom_matid[floor]] /= render.FLOOR_CHECKS
+        assert np.array_equal(model.mat_texrepeat, expected)
+        assert np.array_equal(rollout(), before)
+    finally:
+        env.close()
+
+
 def test_gif_frames_share_one_palette_of_at_most_gif_colors_and_repeat_exactly():
     """A smooth gradient of 4,096 colours becomes at most `GIF_COLORS` across all frames, shapes kept, the same output
     for the same frames, and a frame of few colours keeps them exactly (no dithering noise added)."""
