@@ -2,7 +2,8 @@
 
 Shared by the report (tables), the claims (`benchmark.claims`) and `rcpo-bench compare`, which must not depend on
 the report's rendering. Per (task, limit) and method (seeds pooled):
-- return and constraint: the mean over seeds with a 95% Student-t interval over the n seeds (`benchmark.stats`);
+- return and constraint: the mean over seeds with a 95% Student-t interval over the n seeds (`benchmark.stats`),
+  a constraint's cut at 0 (`COST_FLOOR`);
 - for tabular tasks, the exact J_R and J_C of the final policies and the gap to the exact optimum;
 - the feasibility rate (seeds whose final policy satisfies J_C ≤ α) with an exact Clopper-Pearson interval;
 - a mark: ✓ when the interval of the mean constraint lies at or below α, ✗ when it lies above, ~ when it straddles
@@ -26,6 +27,9 @@ from benchmark.aggregate import constraint_column, has_deterministic, return_col
 
 MARKS = {"feasible": "✓", "infeasible": "✗", "unclear": "~"}
 FEW_SEEDS = 5  # below this many seeds a table row carries a warning
+# Costs are never negative (`tasks.vector` refuses a negative one), so neither is any constraint or λ: their
+# intervals are cut at 0 (`benchmark.stats.mean_interval`'s floor) instead of reaching outside the support.
+COST_FLOOR = 0.0
 
 
 FIXED_LABEL = re.compile(r"fixed-([0-9.eE+-]+?)(-lagrangian|-centered)?$")
@@ -89,11 +93,11 @@ def method_rows(group: pd.DataFrame) -> list[MethodRow]:
     rows = []
     for label in sorted(group["label"].unique(), key=method_order):
         g = group[group["label"] == label].sort_values("seed")
-        con = stats.mean_ci(g[ccol])
+        con = stats.mean_ci(g[ccol], floor=COST_FLOOR)
         k = int(g["feasible"].sum())
         det = {}
         if has_deterministic(g):
-            det_con = stats.mean_ci(g["final_constraint_deterministic"])
+            det_con = stats.mean_ci(g["final_constraint_deterministic"], floor=COST_FLOOR)
             det = {
                 "det_return": stats.mean_ci(g["final_return_deterministic"]),
                 "det_constraint": det_con,
@@ -106,7 +110,7 @@ def method_rows(group: pd.DataFrame) -> list[MethodRow]:
                 ret=stats.mean_ci(g[rcol]),
                 constraint=con,
                 mc_return=stats.mean_ci(g["final_return"]),
-                mc_constraint=stats.mean_ci(g["final_constraint"]),
+                mc_constraint=stats.mean_ci(g["final_constraint"], floor=COST_FLOOR),
                 gap=stats.mean_ci(g["gap"]) if g["gap"].notna().all() else None,
                 feasible=k,
                 feasible_rate=stats.binomial_ci(k, len(g)),

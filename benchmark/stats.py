@@ -1,7 +1,9 @@
 """Statistics for result tables that keep their stated coverage at the seed counts a benchmark runs (3 to 10).
 
 - The mean over seeds: a Student-t interval, ``x̄ ± t_{n−1, 1−(1−c)/2} · s / √n``. Exact for normal data at any
-  n ≥ 2; a percentile bootstrap of 3 values is [min, max] and covers about 75%.
+  n ≥ 2; a percentile bootstrap of 3 values is [min, max] and covers about 75%. A quantity that cannot go below a
+  known ``floor`` (a cost, a constraint, λ) has its interval cut at the floor: its mean lies at or above the floor,
+  so the cut interval holds it whenever the whole one does (the same coverage, no bound outside the support).
 - A difference of two means: Welch's interval and two-sided test (unequal variances, Welch-Satterthwaite degrees of
   freedom); Holm's adjustment when a verdict rests on several tests.
 - A rate (e.g. the fraction of seeds that ended feasible): the exact Clopper-Pearson interval.
@@ -53,11 +55,15 @@ def interval_text(i: Interval, spec: str = ".4g", scale: float = 1.0, unit: str 
     return f"{point} [{scale * i.low:{spec}}, {scale * i.high:{spec}}]"
 
 
-def mean_interval(samples, confidence: float = 0.95, axis: int = -1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def mean_interval(
+    samples, confidence: float = 0.95, axis: int = -1, floor: float | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Student-t interval of the mean along ``axis``, vectorised: ``(mean, low, high)``.
 
     NaN entries are left out (n counts the finite values along the axis). With fewer than two values the bounds are
-    NaN: one value says nothing about the spread. Values without spread give the point as both bounds.
+    NaN: one value says nothing about the spread. Values without spread give the point as both bounds. ``floor`` is
+    the lower end of the quantity's support (0 for a cost): the lower bound is raised to it, which loses no coverage,
+    because a mean of values at or above the floor is itself at or above it.
     """
     x = np.asarray(samples, dtype=np.float64)
     n = np.sum(np.isfinite(x), axis=axis)
@@ -66,13 +72,18 @@ def mean_interval(samples, confidence: float = 0.95, axis: int = -1) -> tuple[np
         sd = np.nanstd(x, axis=axis, ddof=1)
         half = scipy.special.stdtrit(n - 1, 0.5 + confidence / 2) * sd / np.sqrt(n)
     half = np.where(n >= 2, half, np.nan)
-    return mean, mean - half, mean + half
+    low = mean - half
+    if floor is not None:
+        if np.any(x < floor):
+            raise ValueError(f"a value below the floor {floor:g} (min {np.nanmin(x):g}): not the support's floor")
+        low = np.maximum(low, floor)  # NaN (fewer than two values) stays NaN
+    return mean, low, mean + half
 
 
-def mean_ci(values, confidence: float = 0.95) -> Interval:
-    """Student-t interval of the mean of ``values`` (`mean_interval`); NaN values are left out of it and of n."""
+def mean_ci(values, confidence: float = 0.95, floor: float | None = None) -> Interval:
+    """Student-t interval of the mean of ``values`` (`mean_interval`, cut at ``floor``); NaNs are left out, of n too."""
     x = np.asarray(values, dtype=np.float64)
-    mean, low, high = mean_interval(x, confidence)
+    mean, low, high = mean_interval(x, confidence, floor=floor)
     return Interval(float(mean), float(low), float(high), confidence, int(np.isfinite(x).sum()))
 
 

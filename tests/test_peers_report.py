@@ -74,9 +74,10 @@ def test_table_cells_by_hand():
     # RCPO: return 1100 ± T2 · 100 / √3 = 1100 ± 248.4, cost 12 ± T2 · 2 / √3 = 12 ± 4.968 (≤ 25: ✓); wall times
     # 3,600, 4,200 and 3,900 s: median 3,900 s = 65 min. No published cells beside our RCPO.
     assert "| rcpo | 1100 [851.6, 1348] | 12 [7.032, 16.97] | ✓ | 3 | 65.0 min | — | — | — |" in lines
-    # PID, 2 seeds: cost 25 ± t(1, 0.975) · 7.071 / √2 = 25 ± 63.53 straddles 25 (~).
+    # PID, 2 seeds: cost 25 ± t(1, 0.975) · 7.071 / √2 = 25 ± 63.53 straddles 25 (~); a cost is never negative, so
+    # the interval is cut at 0 (the return's is not).
     half = 12.706204736174698 * np.sqrt(50) / np.sqrt(2)
-    pid = f"| pid | 950 [{950 - half * 10:.4g}, {950 + half * 10:.4g}] | 25 [{25 - half:.4g}, {25 + half:.4g}] | ~ |"
+    pid = f"| pid | 950 [{950 - half * 10:.4g}, {950 + half * 10:.4g}] | 25 [0, {25 + half:.4g}] | ~ |"
     assert pid + " 2 | 50.8 min | — | — | — |" in lines  # median of 3,000 and 3,100 s
     assert (
         "| unconstrained | 2200 [1703, 2697] | 500 [251.6, 748.4] | ✗ | 3 | 55.0 min | PPO | 2337.11 ± 942.06 | "

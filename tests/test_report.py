@@ -176,7 +176,7 @@ def robots_summary() -> pd.DataFrame:
         frames.append(frame)
     s = pd.concat(frames, ignore_index=True)
     s["final_return_deterministic"] = s["final_return"] + 1.0
-    s["final_constraint_deterministic"] = s["final_constraint"] - 0.1
+    s["final_constraint_deterministic"] = s["final_constraint"] * 0.7  # costs are never negative
     s["config_hash"] = s["task"] + s["config_hash"]
     return s
 
@@ -306,8 +306,10 @@ def test_multiplier_table_by_hand():
     j = stats.mean_ci([0.2, 0.3])
     r = stats.mean_ci([3.0, 5.0])
     assert cells[:6] == [TASK, "0.25", "rcpo", "2", "5", "250"]  # peaks 4 (step 200) and 6 (step 300)
-    assert cells[6] == f"4 [{t.low:.4g}, {t.high:.4g}]" and t.low < 0 < 8 < t.high
-    assert cells[7] == f"0.25 [{j.low:.4g}, {j.high:.4g}]"
+    # λ and Ĵ_C are never negative: their intervals, which reach below 0 here, are cut at 0 (the return's is not).
+    assert cells[6] == f"4 [0, {t.high:.4g}]" and t.low < 0 < 8 < t.high
+    assert cells[7] == f"0.25 [0, {j.high:.4g}]" and j.low < 0
+    assert r.low < 0
     assert cells[8] == f"4 [{r.low:.4g}, {r.high:.4g}]"
     assert cells[9] == "40 → 15 → 50"  # first (50, 30), shortest (10, 20), final (40, 60)
     assert multiplier_table(pd.DataFrame([r for r in rows if r["label"] != "rcpo"], columns=CURVE_COLUMNS)) == []

@@ -41,6 +41,22 @@ def test_t_interval_degenerate_input_and_nan():
     assert mean.tolist() == [2.0, 1.0] and np.isfinite(low[0]) and np.isnan(low[1]) and np.isnan(high[1])
 
 
+def test_a_floored_interval_is_cut_at_the_support_and_covers_whenever_the_whole_one_does():
+    # [0, 0, 0, 3]: mean 0.75, s = 1.5, half = t(3, 0.975) · 1.5 / 2 = 2.38683: [-1.63683, 3.13683] cut to [0, 3.13683].
+    whole, cut = mean_ci([0.0, 0.0, 0.0, 3.0]), mean_ci([0.0, 0.0, 0.0, 3.0], floor=0.0)
+    assert whole.low == pytest.approx(0.75 - 2.38683, rel=1e-5) and cut.low == 0.0 and cut.high == whole.high
+    assert mean_ci([10.0, 11.0, 12.0], floor=0.0) == mean_ci([10.0, 11.0, 12.0])  # a bound above it: left alone
+    assert np.isnan(mean_ci([2.5], floor=0.0).low)  # one value: still no interval
+    with pytest.raises(ValueError, match="below the floor 0"):
+        mean_ci([-0.5, 1.0], floor=0.0)
+    # Coverage of a mean at the floor's edge (exponential costs with mean 0.1, n = 3): cutting loses no coverage.
+    x = np.random.default_rng(0).exponential(0.1, size=(20_000, 3))
+    _, low, high = stats.mean_interval(x, axis=1)
+    _, low0, high0 = stats.mean_interval(x, axis=1, floor=0.0)
+    assert (low0 >= 0).all() and (low < 0).any()
+    assert np.array_equal((low <= 0.1) & (0.1 <= high), (low0 <= 0.1) & (0.1 <= high0))
+
+
 def test_interval_text_says_when_there_is_no_interval_instead_of_printing_nan():
     assert stats.interval_text(mean_ci([1.0, 2.0, 4.0, 8.0]), ".3g") == "3.75 [-1.18, 8.68]"
     assert stats.interval_text(mean_ci([0.25, 0.75]), ".2f", 100.0, "%") == "50.00% [-267.66, 367.66]"

@@ -15,7 +15,7 @@ import numpy as np
 from baselines.registry import learned
 from benchmark import stats
 from benchmark.aggregate import column_name, constraint_column, return_column
-from benchmark.methods import RCPO_ROWS, method_order
+from benchmark.methods import COST_FLOOR, RCPO_ROWS, method_order
 from benchmark.report.load import ResultSet
 
 
@@ -54,9 +54,13 @@ def _style(label: str, fixed_labels: list[str]):
     return (cmap(i / max(len(fixed_labels) - 1, 1) * 0.85), 0.8, "o")
 
 
-def _band(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+# Curves whose values cannot go below 0 (λ, Ĵ_C, episode lengths): their bands are cut at 0 like the tables' intervals.
+FLOORED = {"constraint_estimate", "multiplier", "ep_length"}
+
+
+def _band(matrix: np.ndarray, floor: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean over seeds (rows) per curve point (columns) with a 95% Student-t band (NaN points left out)."""
-    return stats.mean_interval(matrix, axis=0)
+    return stats.mean_interval(matrix, axis=0, floor=floor)
 
 
 # Legends sit beside their panel, not on it: a suite with a dozen methods (the robots' fixed-penalty sweep) would
@@ -109,7 +113,8 @@ def _curves_figure(plt, task, limits, c, fixed, result, logscale, out) -> list[P
                     continue
                 m = ca[(ca["label"] == label) & (ca["metric"] == metric)]
                 wide = m.pivot(index="seed", columns="env_steps", values="value")
-                mean, low, high = _band(wide.to_numpy(dtype=np.float64))
+                floor = COST_FLOOR if metric in FLOORED else None
+                mean, low, high = _band(wide.to_numpy(dtype=np.float64), floor)
                 x = wide.columns.to_numpy(dtype=np.float64)
                 n = len(wide)
                 axes[i, j].plot(x, mean, color=color, lw=lw, label=f"{label} ({n} seeds)")
@@ -170,7 +175,7 @@ def _pareto_figure(plt, task, limits, t, fixed, result, logscale, out) -> list[P
         points = {}
         for label in sorted(ta["label"].unique(), key=method_order):
             g = ta[ta["label"] == label]
-            points[label] = (stats.mean_ci(g[ccol]), stats.mean_ci(g[rcol]))
+            points[label] = (stats.mean_ci(g[ccol], floor=COST_FLOOR), stats.mean_ci(g[rcol]))
         if fixed:
             xs = [points[f][0].estimate for f in fixed if f in points]
             ys = [points[f][1].estimate for f in fixed if f in points]
