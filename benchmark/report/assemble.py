@@ -50,7 +50,9 @@ def protocol(result: ResultSet) -> list[str]:
         "task. Learned multipliers (rcpo, lagrange) are trained and scored per limit.",
         "- Intervals: mean over the n seeds (column `seeds n`) with a 95% Student-t interval, x̄ ± t(n − 1) · s / √n, "
         "whose simulated coverage on normal data is 0.95 at n = 3, 5 and 10 (docs/statistics.md; a percentile "
-        f"bootstrap of 3 seeds is [min, max] and covers about 75%); † marks fewer than {FEW_SEEDS} seeds. Feasible "
+        f"bootstrap of 3 seeds is [min, max] and covers about 75%); † marks fewer than {FEW_SEEDS} seeds. A cost is "
+        "never negative, so the intervals of a constraint, of Ĵ_C and of λ (and their bands) are cut at 0, which "
+        "keeps their coverage. Feasible "
         "seeds with an exact Clopper-Pearson 95% interval. ✓: the interval of the mean constraint lies at or below α; "
         "✗: above α; ~: it straddles α. Best feasible: the ✓ method with the highest mean return.",
         "- Claims: differences of means with Welch's interval and test; the tests behind one claim are "
