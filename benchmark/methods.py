@@ -32,6 +32,11 @@ FEW_SEEDS = 5  # below this many seeds a table row carries a warning
 COST_FLOOR = 0.0
 
 
+def cost_ci(values) -> stats.Interval:
+    """`benchmark.stats.mean_ci` of values that cannot be negative (a constraint, Ĵ_C, λ), cut at `COST_FLOOR`."""
+    return stats.mean_ci(values, floor=COST_FLOOR)
+
+
 FIXED_LABEL = re.compile(r"fixed-([0-9.eE+-]+?)(-lagrangian|-centered)?$")
 SHAPE_ORDER = {None: 0, "-lagrangian": 1, "-centered": 2}  # fixed penalties: the paper's shape first
 
@@ -93,11 +98,11 @@ def method_rows(group: pd.DataFrame) -> list[MethodRow]:
     rows = []
     for label in sorted(group["label"].unique(), key=method_order):
         g = group[group["label"] == label].sort_values("seed")
-        con = stats.mean_ci(g[ccol], floor=COST_FLOOR)
+        con = cost_ci(g[ccol])
         k = int(g["feasible"].sum())
         det = {}
         if has_deterministic(g):
-            det_con = stats.mean_ci(g["final_constraint_deterministic"], floor=COST_FLOOR)
+            det_con = cost_ci(g["final_constraint_deterministic"])
             det = {
                 "det_return": stats.mean_ci(g["final_return_deterministic"]),
                 "det_constraint": det_con,
@@ -110,7 +115,7 @@ def method_rows(group: pd.DataFrame) -> list[MethodRow]:
                 ret=stats.mean_ci(g[rcol]),
                 constraint=con,
                 mc_return=stats.mean_ci(g["final_return"]),
-                mc_constraint=stats.mean_ci(g["final_constraint"], floor=COST_FLOOR),
+                mc_constraint=cost_ci(g["final_constraint"]),
                 gap=stats.mean_ci(g["gap"]) if g["gap"].notna().all() else None,
                 feasible=k,
                 feasible_rate=stats.binomial_ci(k, len(g)),

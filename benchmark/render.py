@@ -157,8 +157,8 @@ def coarse_floor(model, factor: float = FLOOR_CHECKS) -> list[int]:
 
     Under a camera that follows a robot the floor scrolls through every frame, and its fine checks alias into noise
     towards the horizon: most of a robot GIF's bytes. Wider checks still show how fast the robot moves and compress
-    better. A material's ``texrepeat`` only enters drawing, never
-    MuJoCo's physics, so the episodes are the same. Returns the ids of the materials changed.
+    better. A material's ``texrepeat`` only enters drawing, never MuJoCo's physics, so the episodes are the same.
+    Returns the ids of the materials changed.
     """
     import mujoco
 

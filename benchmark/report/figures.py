@@ -15,7 +15,7 @@ import numpy as np
 from baselines.registry import learned
 from benchmark import stats
 from benchmark.aggregate import column_name, constraint_column, return_column
-from benchmark.methods import COST_FLOOR, RCPO_ROWS, method_order
+from benchmark.methods import COST_FLOOR, RCPO_ROWS, cost_ci, method_order
 from benchmark.report.load import ResultSet
 
 
@@ -175,7 +175,7 @@ def _pareto_figure(plt, task, limits, t, fixed, result, logscale, out) -> list[P
         points = {}
         for label in sorted(ta["label"].unique(), key=method_order):
             g = ta[ta["label"] == label]
-            points[label] = (stats.mean_ci(g[ccol], floor=COST_FLOOR), stats.mean_ci(g[rcol]))
+            points[label] = (cost_ci(g[ccol]), stats.mean_ci(g[rcol]))
         if fixed:
             xs = [points[f][0].estimate for f in fixed if f in points]
             ys = [points[f][1].estimate for f in fixed if f in points]

@@ -19,7 +19,7 @@ import re
 import pandas as pd
 
 from benchmark import stats
-from benchmark.methods import COST_FLOOR, rcpo_row
+from benchmark.methods import cost_ci, rcpo_row
 from benchmark.report.tables import interval_text, md_header, md_row
 
 # The paper's Table 2: robot -> method label -> (torque %, reward).
@@ -93,8 +93,8 @@ NOTE = (
 )
 
 
-def _cell(values: pd.Series, scale: float = 1.0, floor: float | None = None) -> str:
-    return interval_text(stats.mean_ci(values * scale, floor=floor))
+def _cell(values: pd.Series) -> str:
+    return interval_text(stats.mean_ci(values))
 
 
 def _at_paper_limit(summary: pd.DataFrame, label: str | None = None) -> tuple[pd.DataFrame, bool]:
@@ -151,7 +151,8 @@ def side_by_side(summary: pd.DataFrame) -> list[str]:
                 ours = ["no complete run"] * (3 if deterministic else 2)
                 cells = [label, torque, ours[0], reward, *ours[1:], "0"]
             else:
-                cells = [label, torque, _cell(g["final_constraint"], 100, COST_FLOOR), reward, _cell(g["final_return"])]
+                our_torque = interval_text(cost_ci(g["final_constraint"] * 100))  # in %
+                cells = [label, torque, our_torque, reward, _cell(g["final_return"])]
                 if deterministic:
                     cells.append(_cell(g["final_return_deterministic"]))
                 cells.append(str(len(g)))

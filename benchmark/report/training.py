@@ -21,7 +21,7 @@ import pandas as pd
 from baselines.registry import learned
 from benchmark import stats
 from benchmark.aggregate import SETTLE_FRACTION, SETTLE_TOLERANCE, within_tolerance
-from benchmark.methods import COST_FLOOR, method_order
+from benchmark.methods import cost_ci, method_order
 from benchmark.report.tables import interval_text, md_header, md_row
 
 INTRO = (  # the report's words above the table
@@ -82,7 +82,7 @@ def multiplier_table(curves: pd.DataFrame, summary: pd.DataFrame | None = None) 
         runs = wide.loc[(task, limit, label)]
         seeds = pd.DataFrame([_per_seed(runs.loc[s].reset_index(), with_length) for s in runs.index.unique("seed")])
         cells = [task, f"{limit:g}", label, str(len(seeds)), f"{seeds['peak'].mean():.4g}"]
-        lam, j = (stats.mean_ci(seeds[k], floor=COST_FLOOR) for k in ("final", "estimate"))
+        lam, j = (cost_ci(seeds[k]) for k in ("final", "estimate"))
         cells += [f"{seeds['peak_at'].median():,.0f}", interval_text(lam)]
         cells += [interval_text(j), interval_text(stats.mean_ci(seeds["return"]))]
         if with_length:
