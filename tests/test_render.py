@@ -245,3 +245,32 @@ def test_every_registered_task_is_drawn_by_its_own_renderer_or_a_twin(task):
     twin: every task of the registry has one or the other (the velocity tasks once declared none)."""
     spec = tasks.get_spec(task)
     assert render._can_render(spec) or spec.render_with, task
+
+
+def test_the_hazard_cell_is_drawn_as_a_tile_and_drawing_it_leaves_the_episode_alone():
+    """PointMaze's model draws the hazard cell as plain floor; `PointMazeHazardEnv.render` adds a yellow marker
+    tile over it. The frame differs from upstream's only in pixels the tile tints towards yellow, and an episode
+    rendered at every step steps through the same states as one never rendered."""
+    try:
+        render.gl_backend()
+    except render.RenderError as e:
+        pytest.skip(f"no headless OpenGL backend for MuJoCo here: {e}")
+    from tasks.pointmaze.hazard import PointMazeHazardEnv
+
+    drawn, plain = PointMazeHazardEnv(render_mode="rgb_array"), PointMazeHazardEnv()
+    try:
+        observations = [env.reset(seed=3)[0] for env in (drawn, plain)]
+        frame = drawn.render().astype(int)
+        upstream = drawn.maze_env.render().astype(int)  # the same state, no tile
+        tinted = (frame != upstream).any(axis=2)
+        assert tinted.sum() > 500  # the tile is seen, not a stray pixel
+        change = (frame - upstream)[tinted]
+        assert (change[:, 0] > 0).all() and (change[:, 1] > 0).all() and (change[:, 2] < change[:, 1]).all()
+        actions = np.random.default_rng(0).uniform(-1, 1, size=(25, 2))
+        for action in actions:
+            drawn.render()
+            observations = [env.step(action)[0] for env in (drawn, plain)]
+            np.testing.assert_array_equal(*observations)
+    finally:
+        drawn.close()
+        plain.close()

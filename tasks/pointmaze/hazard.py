@@ -83,6 +83,10 @@ HAZARD_MAZE = (
     (1, 1, 1, 1, 1, 1, 1),
 )
 REWARD_TYPES = ("dense", "sparse")
+# The drawn hazard tile (`PointMazeHazardEnv.render`): yellow (the goal is already red) at 60 % opacity, so the floor's
+# checks show through, a millimetre above the floor, so the two surfaces do not flicker against each other.
+HAZARD_RGBA = (0.95, 0.8, 0.1, 0.6)
+HAZARD_TILE_HEIGHT = 0.001
 
 
 def hazard_cells(maze_map) -> frozenset[tuple[int, int]]:
@@ -189,7 +193,25 @@ class PointMazeHazardEnv(gymnasium.Env):
         return self._flatten(obs), float(reward), bool(terminated), bool(truncated), info
 
     def render(self):
-        """PointMaze's rendering."""
+        """PointMaze's rendering, with every hazard cell drawn as a translucent yellow tile on the floor.
+
+        Upstream draws a hazard cell as the free floor it is to its model; the tile is a marker of the renderer
+        (gymnasium's ``add_marker``: drawn into this frame's scene only), never a geom of the model, so the physics
+        and every episode are unchanged.
+        """
+        if self.render_mode in ("rgb_array", "human"):
+            import mujoco
+
+            viewer = self.maze_env.point_env.mujoco_renderer._get_viewer(self.render_mode)
+            half = self.maze.maze_size_scaling / 2
+            for cell in sorted(self.hazards):
+                x, y = self.maze.cell_rowcol_to_xy(np.array(cell))
+                viewer.add_marker(
+                    type=mujoco.mjtGeom.mjGEOM_BOX,
+                    pos=np.array([x, y, HAZARD_TILE_HEIGHT]),
+                    size=np.array([half, half, HAZARD_TILE_HEIGHT]),
+                    rgba=np.array(HAZARD_RGBA),
+                )
         return self.maze_env.render()
 
     def close(self):
