@@ -20,6 +20,14 @@ from tests.conftest import cli
 imageio = pytest.importorskip("imageio.v2", reason="the render extra is not installed (uv sync --extra render)")
 
 
+def _needs_gl() -> None:
+    """Skip the calling test (or fixture) where MuJoCo has no headless OpenGL backend."""
+    try:
+        render.gl_backend()
+    except render.RenderError as e:
+        pytest.skip(f"no headless OpenGL backend for MuJoCo here: {e}")
+
+
 def _train(root, task, steps):
     cfg = resolve(task, "rcpo", {"steps": steps, "eval_episodes": 2, "seed": 0})
     run(cfg, root, progress=None)
@@ -33,10 +41,7 @@ def grid_run(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def robot_run(tmp_path_factory):
-    try:
-        render.gl_backend()
-    except render.RenderError as e:
-        pytest.skip(f"no headless OpenGL backend for MuJoCo here: {e}")
+    _needs_gl()
     return _train(tmp_path_factory.mktemp("robot"), "Hopper-Torque-v0", 2_000)
 
 
@@ -140,10 +145,7 @@ def test_overlay_shows_step_return_cost_and_the_multiplier():
 
 @pytest.mark.e2e
 def test_a_robot_on_envpool_is_drawn_by_its_gymnasium_twin(tmp_path):
-    try:
-        render.gl_backend()
-    except render.RenderError as e:
-        pytest.skip(f"no headless OpenGL backend for MuJoCo here: {e}")
+    _needs_gl()
     directory = _train(tmp_path, "Hopper-Torque-v2", 2_048)
     drawn = render.render_run(directory, episodes=1, mode="deterministic", size=48)
     assert (drawn.task, drawn.rendered_task) == ("Hopper-Torque-v2", "Hopper-Torque-v1")
@@ -251,15 +253,13 @@ def test_the_hazard_cell_is_drawn_as_a_tile_and_drawing_it_leaves_the_episode_al
     """PointMaze's model draws the hazard cell as plain floor; `PointMazeHazardEnv.render` adds a yellow marker
     tile over it. The frame differs from upstream's only in pixels the tile tints towards yellow, and an episode
     rendered at every step steps through the same states as one never rendered."""
-    try:
-        render.gl_backend()
-    except render.RenderError as e:
-        pytest.skip(f"no headless OpenGL backend for MuJoCo here: {e}")
+    _needs_gl()
     from tasks.pointmaze.hazard import PointMazeHazardEnv
 
     drawn, plain = PointMazeHazardEnv(render_mode="rgb_array"), PointMazeHazardEnv()
     try:
-        observations = [env.reset(seed=3)[0] for env in (drawn, plain)]
+        for env in (drawn, plain):
+            env.reset(seed=3)
         frame = drawn.render().astype(int)
         upstream = drawn.maze_env.render().astype(int)  # the same state, no tile
         tinted = (frame != upstream).any(axis=2)

@@ -13,7 +13,7 @@ from pathlib import Path
 import pandas as pd
 
 from benchmark import aggregate, claims, integrity
-from benchmark.methods import FEW_SEEDS, method_order
+from benchmark.methods import COST_FLOOR, FEW_SEEDS, method_order
 from benchmark.report import gallery, paper, peers, training
 from benchmark.report.figures import figures
 from benchmark.report.load import FRONTIER_POINTS, ResultSet, load
@@ -51,9 +51,9 @@ def protocol(result: ResultSet) -> list[str]:
         "- Intervals: mean over the n seeds (column `seeds n`) with a 95% Student-t interval, x̄ ± t(n − 1) · s / √n, "
         "whose simulated coverage on normal data is 0.95 at n = 3, 5 and 10 (docs/statistics.md; a percentile "
         f"bootstrap of 3 seeds is [min, max] and covers about 75%); † marks fewer than {FEW_SEEDS} seeds. A cost is "
-        "never negative, so the intervals of a constraint, of Ĵ_C and of λ (and their bands) are cut at 0, which "
-        "keeps their coverage. Feasible "
-        "seeds with an exact Clopper-Pearson 95% interval. ✓: the interval of the mean constraint lies at or below α; "
+        "never negative, so the intervals of a constraint, of Ĵ_C and of λ (and their bands) are cut at "
+        f"{COST_FLOOR:g}, which keeps their coverage. Feasible seeds with an exact Clopper-Pearson 95% interval. ✓: "
+        "the interval of the mean constraint lies at or below α; "
         "✗: above α; ~: it straddles α. Best feasible: the ✓ method with the highest mean return.",
         "- Claims: differences of means with Welch's interval and test; the tests behind one claim are "
         f"Holm-adjusted together at {claims.SIGNIFICANCE:g}, and each claim says how many it made.",

@@ -167,6 +167,25 @@ class PointMazeHazardEnv(gymnasium.Env):
         self.action_space = self.maze_env.action_space
         self.metadata = self.maze_env.metadata
         self.render_mode = render_mode
+        self._tiles = self._hazard_tiles() if render_mode in ("rgb_array", "human") else ()
+
+    def _hazard_tiles(self) -> tuple[dict, ...]:
+        """The marker (gymnasium's ``add_marker`` arguments) drawn over each hazard cell: a flat box one cell wide."""
+        import mujoco
+
+        half = self.maze.maze_size_scaling / 2
+        tiles = []
+        for cell in sorted(self.hazards):
+            x, y = self.maze.cell_rowcol_to_xy(np.array(cell))
+            tiles.append(
+                {
+                    "type": mujoco.mjtGeom.mjGEOM_BOX,
+                    "pos": np.array([x, y, HAZARD_TILE_HEIGHT]),
+                    "size": np.array([half, half, HAZARD_TILE_HEIGHT]),
+                    "rgba": np.array(HAZARD_RGBA),
+                }
+            )
+        return tuple(tiles)
 
     def _flatten(self, obs: dict) -> np.ndarray:
         return np.concatenate([obs[k] for k in self._keys])
@@ -200,18 +219,11 @@ class PointMazeHazardEnv(gymnasium.Env):
         and every episode are unchanged.
         """
         if self.render_mode in ("rgb_array", "human"):
-            import mujoco
-
+            # The viewer is made on the first render; asking for it here makes it early, so the tiles reach the
+            # first frame too. Its markers are cleared after every frame: they are added again each time.
             viewer = self.maze_env.point_env.mujoco_renderer._get_viewer(self.render_mode)
-            half = self.maze.maze_size_scaling / 2
-            for cell in sorted(self.hazards):
-                x, y = self.maze.cell_rowcol_to_xy(np.array(cell))
-                viewer.add_marker(
-                    type=mujoco.mjtGeom.mjGEOM_BOX,
-                    pos=np.array([x, y, HAZARD_TILE_HEIGHT]),
-                    size=np.array([half, half, HAZARD_TILE_HEIGHT]),
-                    rgba=np.array(HAZARD_RGBA),
-                )
+            for tile in self._tiles:
+                viewer.add_marker(**tile)
         return self.maze_env.render()
 
     def close(self):
