@@ -209,14 +209,12 @@ $(OMNISAFE_STAMP): benchmark/peers/omnisafe-overrides.txt
 omnisafe-env: $(OMNISAFE_STAMP)
 
 # Safety-Gymnasium's velocity tasks (issue 38): our suite (benchmark/suites/velocity.toml), then OmniSafe's RCPO,
-# PPO-Lag and CPPO-PID on the same six tasks at the same budget and 3 seeds (make peer-omnisafe, its own environment),
-# into one result set -> results/velocity/. Resumable: the finished run folders (with their weights) are committed
-# under results/velocity/runs and skipped, ours by the sweep and OmniSafe's by the peer runner.
-VELOCITY_TASKS = Hopper-Velocity-v1 Walker2d-Velocity-v1 HalfCheetah-Velocity-v1 Swimmer-Velocity-v1 \
-	Humanoid-Velocity-v1 Ant-Velocity-v1
+# PPO-Lag and CPPO-PID as the suite's [peers.omnisafe] declares them (same six tasks and budget, 3 seeds; OmniSafe's
+# own environment), into one result set -> results/velocity/. Resumable: the finished run folders (with their
+# weights) are committed under results/velocity/runs and skipped, ours by the sweep and OmniSafe's by the peer runner.
 reproduce-velocity: $(STAMP) $(OMNISAFE_STAMP)
 	$(RCPO) sweep benchmark/suites/velocity.toml --workers $(WORKERS) --out results/velocity/runs
-	$(MAKE) peer-omnisafe PEER_TASKS="$(VELOCITY_TASKS)" PEER_SEEDS="0 1 2" PEER_OUT=results/velocity/runs
+	$(PY) -m benchmark.peers.omnisafe --suite benchmark/suites/velocity.toml --out results/velocity/runs
 	$(RCPO) report results/velocity/runs --suite benchmark/suites/velocity.toml --out results/velocity $(GALLERY) \
 		--title "Safety-Gymnasium's velocity tasks: RCPO, PID-Lagrangian and PPO beside OmniSafe's RCPO, PPO-Lag and CPPO-PID"
 

@@ -49,6 +49,15 @@ in a per-robot tuning round)::
     init_std = 0.5
     tasks = ["Humanoid-Torque-v2"]
 
+A peer library's runs beside ours on the same tasks (made by its own runner in its own environment, `benchmark.peers`)
+are declared under ``[peers.<name>]`` (only ``omnisafe`` so far: `benchmark.peers.omnisafe.suite_configs` lists its
+keys), so the report reads their folders and counts them in the suite's runs; ``sweep`` leaves them to
+their runner (``python -m benchmark.peers.omnisafe --suite FILE``)::
+
+    [peers.omnisafe]             # OmniSafe's RCPO, PPO-Lag and CPPO-PID, 3 seeds, the suite's tasks and steps
+    algos = ["rcpo", "ppo-lag", "cppo-pid"]
+    seeds = 3
+
 Every run is checked with `benchmark.config.resolve` while the suite is read, so an unknown task or key, or a value
 of the wrong type, is refused before any run starts, with the file, the key and the reason.
 """
@@ -78,7 +87,18 @@ TOP_LEVEL = {
     "tuning",
     "diagnostics",
     "log",
+    "peers",
 }
+
+
+@dataclasses.dataclass(frozen=True)
+class PeerRun:
+    """A peer's run a suite declares (``[peers.<name>]``): its config, hash and folder, as its runner makes it."""
+
+    peer: str  # "omnisafe"
+    config: dict[str, Any]  # `benchmark.peers.omnisafe.peer_config`
+    config_hash: str
+    folder: Path  # relative to the result set: <task>/<label>/<hash>-s<seed>, as `benchmark.store.run_dir`
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,6 +111,28 @@ class Suite:
     tuning: tuple[str, ...] = ()  # folders of the tuning runs, relative to the repository
     diagnostics: tuple[str, ...] = ()  # folders of held-out runs that chose no setting (kept apart from tuning)
     logs: tuple[str, ...] = ()  # live log formats of its runs (`benchmark.logs`); never in a config
+    peers: tuple[PeerRun, ...] = ()  # a peer library's runs beside ours (``[peers.<name>]``), made by its own runner
+
+
+def _peer_runs(data: dict[str, Any], tasks_: list[str], seeds: list[int], path: Path) -> list[PeerRun]:
+    from benchmark.peers import omnisafe
+
+    peers = data.get("peers", {})
+    if not isinstance(peers, dict):
+        raise ConfigError(f"{path}: peers must be a table of peer tables (e.g. [peers.omnisafe])")
+    runs = []
+    for name, table in peers.items():
+        where = f"{path}: peers.{name}"
+        if name != "omnisafe":
+            raise ConfigError(f"{where}: unknown peer (known: omnisafe)")
+        if not isinstance(table, dict):
+            raise ConfigError(f"{where} must be a table")
+        try:
+            configs = omnisafe.suite_configs(table, tasks_, seeds, data.get("steps"), where)
+        except omnisafe.PeerError as e:
+            raise ConfigError(str(e)) from None
+        runs += [PeerRun(name, c, omnisafe.config_hash(c), omnisafe.run_folder(Path(), c)) for c in configs]
+    return runs
 
 
 def _seeds(value: Any, where: str) -> list[int]:
@@ -209,6 +251,7 @@ def load_suite(path: Path | str) -> Suite:
                     if cfg.config_hash not in seen:
                         seen.add(cfg.config_hash)
                         runs.append(cfg)
+    peers = _peer_runs(data, tasks_, seeds, path)
     return Suite(
         name=str(data.get("name", path.stem)),
         path=path,
@@ -216,4 +259,5 @@ def load_suite(path: Path | str) -> Suite:
         tuning=tuple(tuning),
         diagnostics=tuple(diagnostics),
         logs=tuple(dict.fromkeys(logs)),
+        peers=tuple(peers),
     )

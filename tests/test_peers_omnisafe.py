@@ -5,9 +5,12 @@ import csv
 import pytest
 
 from benchmark.aggregate import collect
+from benchmark.config import ConfigError
 from benchmark.peers import omnisafe
+from benchmark.report.load import load
 from benchmark.runner import EVAL_COLUMNS, METRIC_COLUMNS
 from benchmark.store import check_files, read_manifest
+from benchmark.suite import load_suite
 
 # Two epochs as OmniSafe 0.5.0 logs them (a subset of its columns, in its order; PPO-Lag's multiplier column).
 PROGRESS = [
@@ -159,3 +162,85 @@ def test_missing_environment_is_one_line_and_exit_2(tmp_path, capsys):
 def test_unknown_algorithm_is_exit_2(tmp_path, capsys):
     assert omnisafe.main(["--algos", "sac", "--venv", str(tmp_path)]) == 2
     assert "'sac'" in capsys.readouterr().err
+
+
+SUITE = """name = "peer-suite"
+tasks = ["Hopper-Velocity-v1", "Swimmer-Velocity-v1"]
+seeds = 2
+steps = 4000
+
+[algorithms.unconstrained]
+
+[peers.omnisafe]
+algos = ["ppo-lag", "rcpo"]
+seeds = [3]
+steps_per_epoch = 2000
+eval_episodes = 2
+"""
+
+
+def test_a_suite_declares_the_peer_s_runs_as_its_runner_makes_them(tmp_path):
+    path = tmp_path / "suite.toml"
+    path.write_text(SUITE)
+    suite = load_suite(path)
+    assert len(suite.runs) == 4 and len(suite.peers) == 4  # 2 tasks x 2 seeds; 2 tasks x 2 algorithms x 1 seed
+    expected = omnisafe.peer_config("Hopper-Velocity-v1", "ppo-lag", 3, 4000, 2000, 2)
+    first = suite.peers[0]
+    assert first.peer == "omnisafe" and first.config == expected and first.config_hash == omnisafe.config_hash(expected)
+    assert first.folder == omnisafe.run_folder(tmp_path / "out", expected).relative_to(tmp_path / "out")
+    cli = omnisafe.suite_configs(
+        {"algos": ["ppo-lag"], "seeds": [3], "steps_per_epoch": 2000, "eval_episodes": 2},
+        ["Hopper-Velocity-v1"],
+        [0],
+        4000,
+        "",
+    )
+    assert cli == [expected]  # `--suite` and the flags make the same run
+
+
+@pytest.mark.parametrize(
+    "table, needle",
+    [
+        ('algos = ["trpo"]', "peers.omnisafe: algos=['trpo'] must be a non-empty list of rcpo, ppo-lag, cppo-pid"),
+        ('tasks = ["Ant-Velocity-v1"]', "peers.omnisafe: tasks=['Ant-Velocity-v1'] must be a non-empty list of"),
+        ("seeds = 0", "peers.omnisafe: seeds=0 must be a positive count"),
+        ("budget = 5", "peers.omnisafe: unknown key 'budget' (allowed: algos, eval_episodes, seeds, steps,"),
+        ("steps = 1000", "peers.omnisafe: --steps 1000 is under OmniSafe's epoch"),
+    ],
+)
+def test_a_bad_peer_table_is_refused_with_the_file_and_key(tmp_path, table, needle):
+    path = tmp_path / "suite.toml"
+    path.write_text(SUITE.split("[peers.omnisafe]")[0] + "[peers.omnisafe]\n" + table + "\n")
+    with pytest.raises(ConfigError) as e:
+        load_suite(path)
+    assert str(e.value).startswith(f"{path}: ") and needle in str(e.value)
+
+
+def test_an_unknown_peer_is_refused(tmp_path):
+    path = tmp_path / "suite.toml"
+    path.write_text(SUITE.replace("[peers.omnisafe]", "[peers.safepo]"))
+    with pytest.raises(ConfigError, match=r"peers\.safepo: unknown peer"):
+        load_suite(path)
+
+
+def test_a_suite_report_reads_and_counts_the_peer_s_runs(tmp_path):
+    path = tmp_path / "suite.toml"
+    path.write_text(SUITE)
+    config = load_suite(path).peers[0].config
+    runs = tmp_path / "runs"
+    omnisafe.convert(write_progress(tmp_path / "progress.csv", PROGRESS), RESULT, config, runs, limit=25.0)
+    other = omnisafe.peer_config("Hopper-Velocity-v1", "ppo-lag", 4, 4000, 2000, 2)  # not the suite's: left out
+    omnisafe.convert(tmp_path / "progress.csv", RESULT, other, runs, limit=25.0)
+    result = load(runs, suite=path)
+    assert list(result.summary["label"]) == ["omnisafe-ppo-lag"] and list(result.summary["seed"]) == [3]
+    assert (result.provenance["runs"], result.provenance["suite_runs"]) == (1, 8)
+
+
+def test_the_runner_takes_a_suite_or_flags_not_both(tmp_path, capsys):
+    path = tmp_path / "suite.toml"
+    path.write_text(SUITE)
+    assert omnisafe.main(["--suite", str(path), "--seeds", "0", "--venv", str(tmp_path)]) == 2
+    assert "--seeds cannot be given with it" in capsys.readouterr().err
+    path.write_text(SUITE.split("[peers.omnisafe]")[0])
+    assert omnisafe.main(["--suite", str(path), "--venv", str(tmp_path)]) == 2
+    assert "declares no OmniSafe runs" in capsys.readouterr().err

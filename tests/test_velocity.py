@@ -100,3 +100,11 @@ def test_suite_is_the_issue_s_design():
     for task in {c.task for c in suite.runs}:
         for algo in ("rcpo", "pid", "unconstrained"):
             assert len({c.seed for c in suite.runs if c.task == task and c.algo == algo}) >= 5
+    # OmniSafe's three algorithms on the same six tasks at the same budget, >= 3 seeds, declared for the report
+    peers = [run.config for run in suite.peers]
+    assert {(c["task"], c["algo"]) for c in peers} == {
+        (t, f"omnisafe-{a}") for t in {c.task for c in suite.runs} for a in ("rcpo", "ppo-lag", "cppo-pid")
+    }
+    assert {c["steps"] for c in peers} == {1_000_000}
+    for task, algo in {(c["task"], c["algo"]) for c in peers}:
+        assert len({c["seed"] for c in peers if (c["task"], c["algo"]) == (task, algo)}) >= 3

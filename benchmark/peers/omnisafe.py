@@ -125,6 +125,58 @@ def peer_config(
     }
 
 
+SUITE_KEYS = {"algos", "seeds", "tasks", "steps", "steps_per_epoch", "eval_episodes"}
+DEFAULT_EVAL_EPISODES = 10
+
+
+def suite_configs(
+    table: dict[str, Any], tasks: list[str], seeds: list[int], steps: int | None, where: str
+) -> list[dict[str, Any]]:
+    """The `peer_config` of every run a suite's ``[peers.omnisafe]`` table declares (`benchmark.suite`).
+
+    The table's keys, each optional: ``algos`` (default: all three of `ALGOS`), ``seeds`` (a count or a list;
+    default: the suite's), ``tasks`` (a subset of the suite's; default: all of them), ``steps`` (default: the
+    suite's), ``steps_per_epoch`` (default: OmniSafe's), ``eval_episodes`` (default 10, as ``main``'s). The runs
+    are the ones ``python -m benchmark.peers.omnisafe --suite FILE`` makes, so the suite's report knows which
+    folders to read and how many are still to come.
+
+    Raises:
+        PeerError: for an unknown key, algorithm or task, a task outside the suite's, or a bad budget; the message
+            starts with ``where`` (the suite file and table) when given.
+    """
+    where = f"{where}: " if where else ""
+    unknown = sorted(set(table) - SUITE_KEYS)
+    if unknown:
+        raise PeerError(f"{where}unknown key {unknown[0]!r} (allowed: {', '.join(sorted(SUITE_KEYS))})")
+    algos = table.get("algos", list(ALGOS))
+    own_tasks = table.get("tasks", tasks)
+    for key, value, allowed in (("algos", algos, ALGOS), ("tasks", own_tasks, tasks)):
+        if not (isinstance(value, list) and value and all(v in allowed for v in value)):
+            raise PeerError(f"{where}{key}={value!r} must be a non-empty list of {', '.join(allowed)}")
+    own_seeds = table.get("seeds", seeds)
+    if isinstance(own_seeds, int) and not isinstance(own_seeds, bool) and own_seeds > 0:
+        own_seeds = list(range(own_seeds))
+    if not (isinstance(own_seeds, list) and own_seeds and all(type(s) is int for s in own_seeds)):
+        raise PeerError(f"{where}seeds={own_seeds!r} must be a positive count or a non-empty list of ints")
+    budget = table.get("steps", steps)
+    if type(budget) is not int:
+        raise PeerError(f"{where}steps={budget!r} must be a whole number of env steps (here or in the suite)")
+    per_epoch = table.get("steps_per_epoch")
+    episodes = table.get("eval_episodes", DEFAULT_EVAL_EPISODES)
+    for key, value in (("steps_per_epoch", per_epoch), ("eval_episodes", episodes)):
+        if value is not None and type(value) is not int:
+            raise PeerError(f"{where}{key}={value!r} must be an int")
+    try:
+        return [
+            peer_config(task, algo, seed, budget, per_epoch, episodes)
+            for task in own_tasks
+            for algo in algos
+            for seed in own_seeds
+        ]
+    except PeerError as e:
+        raise PeerError(f"{where}{e}") from None
+
+
 def config_hash(config: dict[str, Any]) -> str:
     """First 10 hex digits of the SHA-256 of the canonical JSON (as `benchmark.config.RunConfig.config_hash`)."""
     blob = json.dumps(config, sort_keys=True, separators=(",", ":"))
@@ -342,6 +394,16 @@ def throughput(python: Path, task: str, algo: str, steps: int, steps_per_epoch: 
     return (rows[-1]["env_steps"] - rows[0]["env_steps"]) / (rows[-1]["wall_s"] - rows[0]["wall_s"])
 
 
+def _suite_runs(path: Path) -> list[dict[str, Any]]:
+    from benchmark.suite import load_suite
+
+    suite = load_suite(path)
+    configs = [run.config for run in suite.peers if run.peer == "omnisafe"]
+    if not configs:
+        raise PeerError(f"suite file {path} declares no OmniSafe runs (a [peers.omnisafe] table)")
+    return configs
+
+
 def peer_python(venv: Path) -> Path | None:
     """OmniSafe's interpreter in ``venv``, or None if the environment is missing or lacks OmniSafe."""
     python = Path(venv) / "bin" / "python"
@@ -358,26 +420,33 @@ def peer_python(venv: Path) -> Path | None:
 def main(argv: list[str] | None = None) -> int:
     """Run and convert every (task, algorithm, seed); exit 0, 1 (a failed run) or 2 (bad input, no OmniSafe)."""
     p = argparse.ArgumentParser(prog="python -m benchmark.peers.omnisafe", description=__doc__.splitlines()[0])
-    p.add_argument("--tasks", nargs="+", default=["Hopper-Velocity-v1"])
-    p.add_argument("--algos", nargs="+", default=list(ALGOS))
-    p.add_argument("--seeds", nargs="+", type=int, default=[0])
-    p.add_argument("--steps", type=int, default=1_000_000)
+    p.add_argument("--suite", type=Path, help="run the suite file's [peers.omnisafe] runs (not with the five below)")
+    p.add_argument("--tasks", nargs="+", help="default: Hopper-Velocity-v1")
+    p.add_argument("--algos", nargs="+", help=f"default: {' '.join(ALGOS)}")
+    p.add_argument("--seeds", nargs="+", type=int, help="default: 0")
+    p.add_argument("--steps", type=int, help="default: 1,000,000")
     p.add_argument("--steps-per-epoch", type=int, help="OmniSafe's epoch length (default: its config's, 20,000)")
-    p.add_argument("--eval-episodes", type=int, default=10)
+    p.add_argument("--eval-episodes", type=int, help=f"default: {DEFAULT_EVAL_EPISODES}")
     p.add_argument("--venv", type=Path, default=DEFAULT_VENV)
     p.add_argument("--out", type=Path, default=Path("runs/velocity-omnisafe"))
     p.add_argument("--logs", type=Path, default=Path(".cache/omnisafe-logs"), help="OmniSafe's own run folders")
     args = p.parse_args(argv)
     import tasks
+    from benchmark.config import ConfigError
 
+    own = ("tasks", "algos", "seeds", "steps", "steps_per_epoch", "eval_episodes")
     try:
-        configs = []
-        for task in args.tasks:
-            tasks.get_spec(task)
-            for algo in args.algos:
-                for seed in args.seeds:
-                    configs.append(peer_config(task, algo, seed, args.steps, args.steps_per_epoch, args.eval_episodes))
-    except (PeerError, tasks.TaskError) as e:
+        if args.suite is not None:
+            given = [f"--{k.replace('_', '-')}" for k in own if getattr(args, k) is not None]
+            if given:
+                raise PeerError(f"--suite {args.suite} declares its runs; {' '.join(given)} cannot be given with it")
+            configs = _suite_runs(args.suite)
+        else:
+            for task in args.tasks or []:
+                tasks.get_spec(task)
+            table = {k: getattr(args, k) for k in own if getattr(args, k) is not None}
+            configs = suite_configs(table, args.tasks or ["Hopper-Velocity-v1"], [0], args.steps or 1_000_000, "")
+    except (PeerError, ConfigError, tasks.TaskError) as e:
         print(f"peer-omnisafe: {e}", file=sys.stderr)
         return 2
     python = peer_python(args.venv)

@@ -103,8 +103,8 @@ def load(
 ) -> ResultSet:
     """Read a result set: aggregate the run directories under ``source``, or read its ``summary.csv`` and friends.
 
-    With ``suite`` (a suite file), only the runs of that suite are aggregated, and the protocol says how many of the
-    suite's runs were complete. ``strict``: see `benchmark.aggregate.read_results`.
+    With ``suite`` (a suite file), only the runs of that suite (its peers' runs included) are aggregated, and the
+    protocol says how many of the suite's runs were complete. ``strict``: see `benchmark.aggregate.read_results`.
 
     Raises:
         FileNotFoundError: if ``source`` does not exist or holds neither tables nor complete runs.
@@ -126,14 +126,16 @@ def load(
         from benchmark.suite import load_suite
 
         parsed = load_suite(suite)
-        hashes = {cfg.config_hash for cfg in parsed.runs}
-        expected = [run_dir(Path(), cfg) for cfg in parsed.runs]
+        # A peer's runs (made by its own runner) are the suite's too: read, and counted, by their folders.
+        hashes = {cfg.config_hash for cfg in parsed.runs} | {run.config_hash for run in parsed.peers}
+        expected = [run_dir(Path(), cfg) for cfg in parsed.runs] + [run.folder for run in parsed.peers]
     # A report folder keeps its runs in runs/ (results/highway/runs): the suite's run paths are relative to that.
     runs = source / "runs" if (source / "runs").is_dir() else source
     summary, curves, left_out = aggregate.read_results(runs, hashes, expected)
     prov = provenance(runs, hashes)
     if suite is not None:
-        prov.update(suite=parsed.name, suite_runs=len(parsed.runs), suite_file=_suite_name(Path(suite)))
+        suite_runs = len(parsed.runs) + len(parsed.peers)
+        prov.update(suite=parsed.name, suite_runs=suite_runs, suite_file=_suite_name(Path(suite)))
         if parsed.tuning:
             prov["tuning"] = [tuning_record(folder, parsed.runs) for folder in parsed.tuning]
         if parsed.diagnostics:
