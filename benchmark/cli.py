@@ -200,10 +200,10 @@ def cmd_sweep(args) -> int:
     except (ImportError, ValueError) as e:  # Ray missing, or a cluster it cannot use (benchmark.cluster)
         return _fail(str(e))
     print(f"sweep {suite.name}: {len(suite.runs)} runs -> {args.out} ({args.executor} executor)", file=sys.stderr)
-    if suite.peers:  # made in the peer's own environment, not by this sweep
+    for peer in suite.peers:  # made in the peer's own environment, not by this sweep
         print(
-            f"sweep {suite.name}: its {len(suite.peers)} peer runs are not run here: "
-            f"python -m benchmark.peers.omnisafe --suite {args.suite} --out {args.out}",
+            f"sweep {suite.name}: its {peer} runs are not run here: "
+            f"python -m benchmark.peers.{peer} --suite {args.suite} --out {args.out}",
             file=sys.stderr,
         )
     try:

@@ -51,8 +51,8 @@ in a per-robot tuning round)::
 
 A peer library's runs beside ours on the same tasks (made by its own runner in its own environment, `benchmark.peers`)
 are declared under ``[peers.<name>]`` (only ``omnisafe`` so far: `benchmark.peers.omnisafe.suite_configs` lists its
-keys), so the report reads their folders and counts them in the suite's runs; ``sweep`` leaves them to
-their runner (``python -m benchmark.peers.omnisafe --suite FILE``)::
+keys; ``tasks``, ``seeds`` and ``steps`` default to the suite's), so the report reads their folders and counts them in
+the suite's runs; ``sweep`` leaves them to their runner (``python -m benchmark.peers.omnisafe --suite FILE``)::
 
     [peers.omnisafe]             # OmniSafe's RCPO, PPO-Lag and CPPO-PID, 3 seeds, the suite's tasks and steps
     algos = ["rcpo", "ppo-lag", "cppo-pid"]
@@ -92,16 +92,6 @@ TOP_LEVEL = {
 
 
 @dataclasses.dataclass(frozen=True)
-class PeerRun:
-    """A peer's run a suite declares (``[peers.<name>]``): its config, hash and folder, as its runner makes it."""
-
-    peer: str  # "omnisafe"
-    config: dict[str, Any]  # `benchmark.peers.omnisafe.peer_config`
-    config_hash: str
-    folder: Path  # relative to the result set: <task>/<label>/<hash>-s<seed>, as `benchmark.store.run_dir`
-
-
-@dataclasses.dataclass(frozen=True)
 class Suite:
     """A parsed suite: its name and the run configs it expands to (duplicates removed, order kept)."""
 
@@ -111,28 +101,31 @@ class Suite:
     tuning: tuple[str, ...] = ()  # folders of the tuning runs, relative to the repository
     diagnostics: tuple[str, ...] = ()  # folders of held-out runs that chose no setting (kept apart from tuning)
     logs: tuple[str, ...] = ()  # live log formats of its runs (`benchmark.logs`); never in a config
-    peers: tuple[PeerRun, ...] = ()  # a peer library's runs beside ours (``[peers.<name>]``), made by its own runner
+    # A peer library's runs beside ours: its ``[peers.<name>]`` table, the suite's tasks, seeds and steps filled in
+    # (expanded by the peer's module, e.g. `benchmark.peers.omnisafe.suite_runs`; made by its own runner).
+    peers: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
 
 
-def _peer_runs(data: dict[str, Any], tasks_: list[str], seeds: list[int], path: Path) -> list[PeerRun]:
-    from benchmark.peers import omnisafe
+def _peer_tables(data: dict[str, Any], tasks_: list[str], seeds: list[int], path: Path) -> dict[str, dict]:
+    """Each ``[peers.<name>]`` table with the suite's ``tasks``, ``seeds`` and ``steps`` where it names none."""
+    from benchmark.peers import PEERS
 
     peers = data.get("peers", {})
     if not isinstance(peers, dict):
         raise ConfigError(f"{path}: peers must be a table of peer tables (e.g. [peers.omnisafe])")
-    runs = []
+    out = {}
     for name, table in peers.items():
         where = f"{path}: peers.{name}"
-        if name != "omnisafe":
-            raise ConfigError(f"{where}: unknown peer (known: omnisafe)")
+        if name not in PEERS:
+            raise ConfigError(f"{where}: unknown peer (known: {', '.join(PEERS)})")
         if not isinstance(table, dict):
             raise ConfigError(f"{where} must be a table")
-        try:
-            configs = omnisafe.suite_configs(table, tasks_, seeds, data.get("steps"), where)
-        except omnisafe.PeerError as e:
-            raise ConfigError(str(e)) from None
-        runs += [PeerRun(name, c, omnisafe.config_hash(c), omnisafe.run_folder(Path(), c)) for c in configs]
-    return runs
+        own = table.get("tasks", tasks_)
+        if not (isinstance(own, list) and own and all(t in tasks_ for t in own)):
+            raise ConfigError(f"{where}: tasks={own!r} must be a non-empty list of the suite's tasks")
+        budget = {"steps": data["steps"]} if "steps" in data else {}
+        out[name] = {**budget, **table, "tasks": own, "seeds": _seeds(table.get("seeds", seeds), where)}
+    return out
 
 
 def _seeds(value: Any, where: str) -> list[int]:
@@ -251,7 +244,7 @@ def load_suite(path: Path | str) -> Suite:
                     if cfg.config_hash not in seen:
                         seen.add(cfg.config_hash)
                         runs.append(cfg)
-    peers = _peer_runs(data, tasks_, seeds, path)
+    peers = _peer_tables(data, tasks_, seeds, path)
     return Suite(
         name=str(data.get("name", path.stem)),
         path=path,
@@ -259,5 +252,5 @@ def load_suite(path: Path | str) -> Suite:
         tuning=tuple(tuning),
         diagnostics=tuple(diagnostics),
         logs=tuple(dict.fromkeys(logs)),
-        peers=tuple(peers),
+        peers=peers,
     )

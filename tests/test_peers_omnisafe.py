@@ -183,19 +183,24 @@ def test_a_suite_declares_the_peer_s_runs_as_its_runner_makes_them(tmp_path):
     path = tmp_path / "suite.toml"
     path.write_text(SUITE)
     suite = load_suite(path)
-    assert len(suite.runs) == 4 and len(suite.peers) == 4  # 2 tasks x 2 seeds; 2 tasks x 2 algorithms x 1 seed
+    peers = omnisafe.suite_runs(suite)
+    assert len(suite.runs) == 4 and len(peers) == 4  # 2 tasks x 2 seeds; 2 tasks x 2 algorithms x 1 seed
     expected = omnisafe.peer_config("Hopper-Velocity-v1", "ppo-lag", 3, 4000, 2000, 2)
-    first = suite.peers[0]
-    assert first.peer == "omnisafe" and first.config == expected and first.config_hash == omnisafe.config_hash(expected)
-    assert first.folder == omnisafe.run_folder(tmp_path / "out", expected).relative_to(tmp_path / "out")
-    cli = omnisafe.suite_configs(
-        {"algos": ["ppo-lag"], "seeds": [3], "steps_per_epoch": 2000, "eval_episodes": 2},
-        ["Hopper-Velocity-v1"],
-        [0],
-        4000,
-        "",
-    )
-    assert cli == [expected]  # `--suite` and the flags make the same run
+    assert peers[0] == expected and peers[1]["algo"] == "omnisafe-rcpo" and peers[2]["task"] == "Swimmer-Velocity-v1"
+    table = {"tasks": ["Hopper-Velocity-v1"], "algos": ["ppo-lag"], "seeds": [3], "steps": 4000}
+    assert omnisafe.suite_configs({**table, "steps_per_epoch": 2000, "eval_episodes": 2}) == [expected]
+
+
+def test_the_runner_plans_the_same_runs_from_flags_and_from_the_suite(tmp_path, monkeypatch):
+    path = tmp_path / "suite.toml"
+    path.write_text(SUITE)
+    planned = []
+    monkeypatch.setattr(omnisafe, "peer_python", lambda venv: tmp_path / "python")
+    monkeypatch.setattr(omnisafe, "run_one", lambda config, *_: planned.append(config) or tmp_path)
+    flags = ["--tasks", "Hopper-Velocity-v1", "Swimmer-Velocity-v1", "--algos", "ppo-lag", "rcpo", "--seeds", "3"]
+    assert omnisafe.main([*flags, "--steps", "4000", "--steps-per-epoch", "2000", "--eval-episodes", "2"]) == 0
+    assert omnisafe.main(["--suite", str(path)]) == 0
+    assert len(planned) == 8 and planned[:4] == planned[4:] == omnisafe.suite_runs(load_suite(path))
 
 
 @pytest.mark.parametrize(
@@ -204,6 +209,7 @@ def test_a_suite_declares_the_peer_s_runs_as_its_runner_makes_them(tmp_path):
         ('algos = ["trpo"]', "peers.omnisafe: algos=['trpo'] must be a non-empty list of rcpo, ppo-lag, cppo-pid"),
         ('tasks = ["Ant-Velocity-v1"]', "peers.omnisafe: tasks=['Ant-Velocity-v1'] must be a non-empty list of"),
         ("seeds = 0", "peers.omnisafe: seeds=0 must be a positive count"),
+        ("eval_episodes = 1.5", "peers.omnisafe: eval_episodes=1.5 must be an int"),
         ("budget = 5", "peers.omnisafe: unknown key 'budget' (allowed: algos, eval_episodes, seeds, steps,"),
         ("steps = 1000", "peers.omnisafe: --steps 1000 is under OmniSafe's epoch"),
     ],
@@ -212,7 +218,7 @@ def test_a_bad_peer_table_is_refused_with_the_file_and_key(tmp_path, table, need
     path = tmp_path / "suite.toml"
     path.write_text(SUITE.split("[peers.omnisafe]")[0] + "[peers.omnisafe]\n" + table + "\n")
     with pytest.raises(ConfigError) as e:
-        load_suite(path)
+        omnisafe.suite_runs(load_suite(path))
     assert str(e.value).startswith(f"{path}: ") and needle in str(e.value)
 
 
@@ -226,7 +232,7 @@ def test_an_unknown_peer_is_refused(tmp_path):
 def test_a_suite_report_reads_and_counts_the_peer_s_runs(tmp_path):
     path = tmp_path / "suite.toml"
     path.write_text(SUITE)
-    config = load_suite(path).peers[0].config
+    config = omnisafe.suite_runs(load_suite(path))[0]
     runs = tmp_path / "runs"
     omnisafe.convert(write_progress(tmp_path / "progress.csv", PROGRESS), RESULT, config, runs, limit=25.0)
     other = omnisafe.peer_config("Hopper-Velocity-v1", "ppo-lag", 4, 4000, 2000, 2)  # not the suite's: left out

@@ -7,6 +7,7 @@ import pytest
 
 import tasks
 from benchmark.config import resolve
+from benchmark.peers import omnisafe
 from benchmark.suite import load_suite
 from tasks.mujoco import VELOCITY
 
@@ -101,7 +102,7 @@ def test_suite_is_the_issue_s_design():
         for algo in ("rcpo", "pid", "unconstrained"):
             assert len({c.seed for c in suite.runs if c.task == task and c.algo == algo}) >= 5
     # OmniSafe's three algorithms on the same six tasks at the same budget, >= 3 seeds, declared for the report
-    peers = [run.config for run in suite.peers]
+    peers = omnisafe.suite_runs(suite)
     assert {(c["task"], c["algo"]) for c in peers} == {
         (t, f"omnisafe-{a}") for t in {c.task for c in suite.runs} for a in ("rcpo", "ppo-lag", "cppo-pid")
     }

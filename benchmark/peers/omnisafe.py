@@ -129,52 +129,61 @@ SUITE_KEYS = {"algos", "seeds", "tasks", "steps", "steps_per_epoch", "eval_episo
 DEFAULT_EVAL_EPISODES = 10
 
 
-def suite_configs(
-    table: dict[str, Any], tasks: list[str], seeds: list[int], steps: int | None, where: str
-) -> list[dict[str, Any]]:
-    """The `peer_config` of every run a suite's ``[peers.omnisafe]`` table declares (`benchmark.suite`).
+def suite_configs(table: dict[str, Any], where: str = "") -> list[dict[str, Any]]:
+    """The `peer_config` of every run an ``[peers.omnisafe]`` table declares, tasks × algorithms × seeds in order.
 
-    The table's keys, each optional: ``algos`` (default: all three of `ALGOS`), ``seeds`` (a count or a list;
-    default: the suite's), ``tasks`` (a subset of the suite's; default: all of them), ``steps`` (default: the
-    suite's), ``steps_per_epoch`` (default: OmniSafe's), ``eval_episodes`` (default 10, as ``main``'s). The runs
-    are the ones ``python -m benchmark.peers.omnisafe --suite FILE`` makes, so the suite's report knows which
-    folders to read and how many are still to come.
+    The table's keys: ``tasks`` and ``seeds`` (lists), ``steps`` (`benchmark.suite` fills these three in from the
+    suite where the table names none), ``algos`` (default: all three of `ALGOS`), ``steps_per_epoch`` (default:
+    OmniSafe's), ``eval_episodes`` (default 10). ``main`` builds the same table from its flags, so ``--suite FILE``
+    and the flags make the same runs.
 
     Raises:
-        PeerError: for an unknown key, algorithm or task, a task outside the suite's, or a bad budget; the message
-            starts with ``where`` (the suite file and table) when given.
+        PeerError: for an unknown key, algorithm or task, or a bad budget; the message starts with ``where`` (the
+            suite file and table) when given.
     """
     where = f"{where}: " if where else ""
     unknown = sorted(set(table) - SUITE_KEYS)
     if unknown:
         raise PeerError(f"{where}unknown key {unknown[0]!r} (allowed: {', '.join(sorted(SUITE_KEYS))})")
     algos = table.get("algos", list(ALGOS))
-    own_tasks = table.get("tasks", tasks)
-    for key, value, allowed in (("algos", algos, ALGOS), ("tasks", own_tasks, tasks)):
-        if not (isinstance(value, list) and value and all(v in allowed for v in value)):
-            raise PeerError(f"{where}{key}={value!r} must be a non-empty list of {', '.join(allowed)}")
-    own_seeds = table.get("seeds", seeds)
-    if isinstance(own_seeds, int) and not isinstance(own_seeds, bool) and own_seeds > 0:
-        own_seeds = list(range(own_seeds))
-    if not (isinstance(own_seeds, list) and own_seeds and all(type(s) is int for s in own_seeds)):
-        raise PeerError(f"{where}seeds={own_seeds!r} must be a positive count or a non-empty list of ints")
-    budget = table.get("steps", steps)
-    if type(budget) is not int:
-        raise PeerError(f"{where}steps={budget!r} must be a whole number of env steps (here or in the suite)")
-    per_epoch = table.get("steps_per_epoch")
-    episodes = table.get("eval_episodes", DEFAULT_EVAL_EPISODES)
-    for key, value in (("steps_per_epoch", per_epoch), ("eval_episodes", episodes)):
-        if value is not None and type(value) is not int:
-            raise PeerError(f"{where}{key}={value!r} must be an int")
+    if not (isinstance(algos, list) and algos and all(a in ALGOS for a in algos)):
+        raise PeerError(f"{where}algos={algos!r} must be a non-empty list of {', '.join(ALGOS)}")
+    for key in ("steps", "steps_per_epoch", "eval_episodes"):
+        value = table.get(key)
+        if (value is not None or key == "steps") and type(value) is not int:
+            raise PeerError(f"{where}{key}={value!r} must be an int" + (" (here or in the suite)" * (key == "steps")))
     try:
         return [
-            peer_config(task, algo, seed, budget, per_epoch, episodes)
-            for task in own_tasks
+            peer_config(
+                task,
+                algo,
+                seed,
+                table["steps"],
+                table.get("steps_per_epoch"),
+                table.get("eval_episodes", DEFAULT_EVAL_EPISODES),
+            )
+            for task in table["tasks"]
             for algo in algos
-            for seed in own_seeds
+            for seed in table["seeds"]
         ]
     except PeerError as e:
         raise PeerError(f"{where}{e}") from None
+
+
+def suite_runs(suite) -> list[dict[str, Any]]:
+    """The `peer_config` of every OmniSafe run a `benchmark.suite.Suite` declares (none without ``[peers.omnisafe]``).
+
+    Raises:
+        ConfigError: for a bad ``[peers.omnisafe]`` table (`suite_configs`); the message names the file.
+    """
+    from benchmark.config import ConfigError
+
+    if "omnisafe" not in suite.peers:
+        return []
+    try:
+        return suite_configs(suite.peers["omnisafe"], f"{suite.path}: peers.omnisafe")
+    except PeerError as e:
+        raise ConfigError(str(e)) from None
 
 
 def config_hash(config: dict[str, Any]) -> str:
@@ -397,8 +406,7 @@ def throughput(python: Path, task: str, algo: str, steps: int, steps_per_epoch: 
 def _suite_runs(path: Path) -> list[dict[str, Any]]:
     from benchmark.suite import load_suite
 
-    suite = load_suite(path)
-    configs = [run.config for run in suite.peers if run.peer == "omnisafe"]
+    configs = suite_runs(load_suite(path))
     if not configs:
         raise PeerError(f"suite file {path} declares no OmniSafe runs (a [peers.omnisafe] table)")
     return configs
@@ -442,10 +450,11 @@ def main(argv: list[str] | None = None) -> int:
                 raise PeerError(f"--suite {args.suite} declares its runs; {' '.join(given)} cannot be given with it")
             configs = _suite_runs(args.suite)
         else:
-            for task in args.tasks or []:
+            defaults = {"tasks": ["Hopper-Velocity-v1"], "seeds": [0], "steps": 1_000_000}
+            table = {**defaults, **{k: getattr(args, k) for k in own if getattr(args, k) is not None}}
+            for task in table["tasks"]:
                 tasks.get_spec(task)
-            table = {k: getattr(args, k) for k in own if getattr(args, k) is not None}
-            configs = suite_configs(table, args.tasks or ["Hopper-Velocity-v1"], [0], args.steps or 1_000_000, "")
+            configs = suite_configs(table)
     except (PeerError, ConfigError, tasks.TaskError) as e:
         print(f"peer-omnisafe: {e}", file=sys.stderr)
         return 2

@@ -122,19 +122,21 @@ def load(
         suite = _repo_path(prior["suite_file"])
     hashes, expected = None, None
     if suite is not None:
+        from benchmark.peers import omnisafe
         from benchmark.store import run_dir
         from benchmark.suite import load_suite
 
         parsed = load_suite(suite)
         # A peer's runs (made by its own runner) are the suite's too: read, and counted, by their folders.
-        hashes = {cfg.config_hash for cfg in parsed.runs} | {run.config_hash for run in parsed.peers}
-        expected = [run_dir(Path(), cfg) for cfg in parsed.runs] + [run.folder for run in parsed.peers]
+        peer_runs = omnisafe.suite_runs(parsed)
+        hashes = {cfg.config_hash for cfg in parsed.runs} | {omnisafe.config_hash(c) for c in peer_runs}
+        expected = [run_dir(Path(), cfg) for cfg in parsed.runs] + [omnisafe.run_folder(Path(), c) for c in peer_runs]
     # A report folder keeps its runs in runs/ (results/highway/runs): the suite's run paths are relative to that.
     runs = source / "runs" if (source / "runs").is_dir() else source
     summary, curves, left_out = aggregate.read_results(runs, hashes, expected)
     prov = provenance(runs, hashes)
     if suite is not None:
-        suite_runs = len(parsed.runs) + len(parsed.peers)
+        suite_runs = len(parsed.runs) + len(peer_runs)
         prov.update(suite=parsed.name, suite_runs=suite_runs, suite_file=_suite_name(Path(suite)))
         if parsed.tuning:
             prov["tuning"] = [tuning_record(folder, parsed.runs) for folder in parsed.tuning]
