@@ -113,6 +113,7 @@ def _peer_tables(data: dict[str, Any], tasks_: list[str], seeds: list[int], path
     peers = data.get("peers", {})
     if not isinstance(peers, dict):
         raise ConfigError(f"{path}: peers must be a table of peer tables (e.g. [peers.omnisafe])")
+    budget = {"steps": data["steps"]} if "steps" in data else {}
     out = {}
     for name, table in peers.items():
         where = f"{path}: peers.{name}"
@@ -123,7 +124,6 @@ def _peer_tables(data: dict[str, Any], tasks_: list[str], seeds: list[int], path
         own = table.get("tasks", tasks_)
         if not (isinstance(own, list) and own and all(t in tasks_ for t in own)):
             raise ConfigError(f"{where}: tasks={own!r} must be a non-empty list of the suite's tasks")
-        budget = {"steps": data["steps"]} if "steps" in data else {}
         out[name] = {**budget, **table, "tasks": own, "seeds": _seeds(table.get("seeds", seeds), where)}
     return out
 

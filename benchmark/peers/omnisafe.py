@@ -403,15 +403,6 @@ def throughput(python: Path, task: str, algo: str, steps: int, steps_per_epoch: 
     return (rows[-1]["env_steps"] - rows[0]["env_steps"]) / (rows[-1]["wall_s"] - rows[0]["wall_s"])
 
 
-def _suite_runs(path: Path) -> list[dict[str, Any]]:
-    from benchmark.suite import load_suite
-
-    configs = suite_runs(load_suite(path))
-    if not configs:
-        raise PeerError(f"suite file {path} declares no OmniSafe runs (a [peers.omnisafe] table)")
-    return configs
-
-
 def peer_python(venv: Path) -> Path | None:
     """OmniSafe's interpreter in ``venv``, or None if the environment is missing or lacks OmniSafe."""
     python = Path(venv) / "bin" / "python"
@@ -441,6 +432,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     import tasks
     from benchmark.config import ConfigError
+    from benchmark.suite import load_suite
 
     own = ("tasks", "algos", "seeds", "steps", "steps_per_epoch", "eval_episodes")
     try:
@@ -448,7 +440,9 @@ def main(argv: list[str] | None = None) -> int:
             given = [f"--{k.replace('_', '-')}" for k in own if getattr(args, k) is not None]
             if given:
                 raise PeerError(f"--suite {args.suite} declares its runs; {' '.join(given)} cannot be given with it")
-            configs = _suite_runs(args.suite)
+            configs = suite_runs(load_suite(args.suite))
+            if not configs:
+                raise PeerError(f"suite file {args.suite} declares no OmniSafe runs (a [peers.omnisafe] table)")
         else:
             defaults = {"tasks": ["Hopper-Velocity-v1"], "seeds": [0], "steps": 1_000_000}
             table = {**defaults, **{k: getattr(args, k) for k in own if getattr(args, k) is not None}}
