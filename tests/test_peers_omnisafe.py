@@ -1,6 +1,7 @@
 """OmniSafe's logs as our run folders (`benchmark.peers.omnisafe`), on a small synthetic progress.csv."""
 
 import csv
+import json
 
 import pytest
 
@@ -250,3 +251,64 @@ def test_the_runner_takes_a_suite_or_flags_not_both(tmp_path, capsys):
     path.write_text(SUITE.split("[peers.omnisafe]")[0])
     assert omnisafe.main(["--suite", str(path), "--venv", str(tmp_path)]) == 2
     assert "declares no OmniSafe runs" in capsys.readouterr().err
+
+
+# A stand-in for OmniSafe's driver: reads the spec it is given, writes OmniSafe's progress.csv and the driver's
+# result.json (or fails when the spec's algorithm is "Boom"), so `run_one` and `throughput` run without OmniSafe.
+FAKE_DRIVER = """
+import csv, json, sys
+from pathlib import Path
+spec = json.loads(Path(sys.argv[1]).read_text())
+if spec["algo"] == "Boom":
+    sys.exit("the driver failed")
+log_dir = Path(spec["log_dir"])
+rows = {progress}
+with (log_dir / "progress.csv").open("w", newline="") as f:
+    writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+(log_dir / "calls").write_text(str(int((log_dir / "calls").read_text() if (log_dir / "calls").exists() else 0) + 1))
+result = {result}
+result["run_dir"] = str(log_dir)
+result["seed_given"] = spec["seed"]
+(log_dir / "result.json").write_text(json.dumps(result))
+"""
+
+
+@pytest.fixture
+def fake_driver(tmp_path, monkeypatch):
+    import sys
+
+    script = tmp_path / "driver.py"
+    script.write_text(FAKE_DRIVER.format(progress=repr(PROGRESS), result=repr(RESULT)))
+    monkeypatch.setattr(omnisafe, "DRIVER", script)
+    return omnisafe.Path(sys.executable)
+
+
+def test_run_one_trains_converts_and_skips_a_complete_run(tmp_path, fake_driver):
+    config = omnisafe.peer_config("Hopper-Velocity-v1", "ppo-lag", 3, 4000, 2000, 2)
+    logs = tmp_path / "logs"
+    directory = omnisafe.run_one(config, tmp_path / "runs", fake_driver, logs, limit=25.0)
+    manifest = read_manifest(directory)
+    assert manifest["status"] == "complete" and manifest["config_hash"] == omnisafe.config_hash(config)
+    assert manifest["summary"]["eval_return"] == pytest.approx((18.0 + 54.0) / 2)
+    assert manifest["peer"]["process_wall_s"] > 0
+    assert (directory / "run.log").exists()
+    (log_dir,) = logs.iterdir()
+    assert (log_dir / "calls").read_text() == "1"
+    # Seeded from the run's seed tree, not with the seed itself: the spec carries the train-env stream's seed.
+    assert json.loads((log_dir / "result.json").read_text())["seed_given"] != 3
+    assert omnisafe.run_one(config, tmp_path / "runs", fake_driver, logs, limit=25.0) == directory
+    assert (log_dir / "calls").read_text() == "1"  # complete, so not trained again
+
+
+def test_a_failing_driver_names_its_log(tmp_path, fake_driver):
+    config = {**omnisafe.peer_config("Hopper-Velocity-v1", "ppo-lag", 3, 4000, 2000, 2), "peer_algo": "Boom"}
+    with pytest.raises(RuntimeError, match=r"OmniSafe Boom on SafetyHopperVelocity-v1 failed; see .*run\.log"):
+        omnisafe.run_one(config, tmp_path / "runs", fake_driver, tmp_path / "logs", limit=25.0)
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").rglob("manifest.json"))
+
+
+def test_throughput_is_steps_per_second_between_first_and_last_epoch(tmp_path, fake_driver):
+    rate = omnisafe.throughput(fake_driver, "Hopper-Velocity-v1", "ppo-lag", 4000, 2000, tmp_path / "logs")
+    assert rate == pytest.approx((4000 - 2000) / (73.75 - 39.5))

@@ -326,6 +326,23 @@ def _now() -> str:
     return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
 
 
+def _drive(python: Path, spec: dict[str, Any]) -> dict[str, Any]:
+    """Run OmniSafe's driver on ``spec`` in its own interpreter and return its ``result.json``.
+
+    The spec and the driver's output (``run.log``) stay in the spec's ``log_dir``.
+
+    Raises:
+        RuntimeError: if the driver exits non-zero (its log is named).
+    """
+    log_dir = Path(spec["log_dir"])
+    (log_dir / "spec.json").write_text(json.dumps(spec, indent=1))
+    with (log_dir / "run.log").open("w") as log:
+        code = subprocess.call([str(python), str(DRIVER), str(log_dir / "spec.json")], stdout=log, stderr=log)
+    if code != 0:
+        raise RuntimeError(f"OmniSafe {spec['algo']} on {spec['env_id']} failed; see {log_dir / 'run.log'}")
+    return json.loads((log_dir / "result.json").read_text())
+
+
 def run_one(config: dict[str, Any], out: Path, python: Path, logs: Path, limit: float) -> Path:
     """Train one OmniSafe run in its environment and convert it (skipped if its folder is complete).
 
@@ -355,13 +372,8 @@ def run_one(config: dict[str, Any], out: Path, python: Path, logs: Path, limit: 
         "eval_seeds": [s % 2**31 for s in stream_seeds(config["seed"], "eval-env", config["eval_episodes"])],
         "log_dir": str(log_dir.resolve()),
     }
-    (log_dir / "spec.json").write_text(json.dumps(spec, indent=1))
     start_time, start = _now(), time.perf_counter()
-    with (log_dir / "run.log").open("w") as log:
-        code = subprocess.call([str(python), str(DRIVER), str(log_dir / "spec.json")], stdout=log, stderr=log)
-    if code != 0:
-        raise RuntimeError(f"OmniSafe {config['peer_algo']} on {config['env_id']} failed; see {log_dir / 'run.log'}")
-    result = json.loads((log_dir / "result.json").read_text())
+    result = _drive(python, spec)
     result.update(start_time=start_time, end_time=_now(), process_wall_s=time.perf_counter() - start)
     progress = Path(result["run_dir"]) / "progress.csv"
     directory = convert(progress, result, config, out, limit)
@@ -391,12 +403,7 @@ def throughput(python: Path, task: str, algo: str, steps: int, steps_per_epoch: 
         "eval_seeds": [],
         "log_dir": str(log_dir.resolve()),
     }
-    (log_dir / "spec.json").write_text(json.dumps(spec))
-    with (log_dir / "run.log").open("w") as log:
-        code = subprocess.call([str(python), str(DRIVER), str(log_dir / "spec.json")], stdout=log, stderr=log)
-    if code != 0:
-        raise RuntimeError(f"OmniSafe {ALGOS[algo]} on {env_id(task)} failed; see {log_dir / 'run.log'}")
-    result = json.loads((log_dir / "result.json").read_text())
+    result = _drive(python, spec)
     rows = metrics_rows(Path(result["run_dir"]) / "progress.csv")
     if len(rows) < 2:
         raise RuntimeError(f"OmniSafe logged {len(rows)} epoch(s) in {steps} steps; need 2 to time")
