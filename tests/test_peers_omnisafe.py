@@ -2,6 +2,7 @@
 
 import csv
 import json
+from pathlib import Path
 
 import pytest
 
@@ -282,7 +283,7 @@ def fake_driver(tmp_path, monkeypatch):
     script = tmp_path / "driver.py"
     script.write_text(FAKE_DRIVER.format(progress=repr(PROGRESS), result=repr(RESULT)))
     monkeypatch.setattr(omnisafe, "DRIVER", script)
-    return omnisafe.Path(sys.executable)
+    return Path(sys.executable)
 
 
 def test_run_one_trains_converts_and_skips_a_complete_run(tmp_path, fake_driver):
