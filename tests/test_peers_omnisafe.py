@@ -2,6 +2,7 @@
 
 import csv
 import json
+import sys
 from pathlib import Path
 
 import pytest
@@ -278,8 +279,6 @@ result["seed_given"] = spec["seed"]
 
 @pytest.fixture
 def fake_driver(tmp_path, monkeypatch):
-    import sys
-
     script = tmp_path / "driver.py"
     script.write_text(FAKE_DRIVER.format(progress=repr(PROGRESS), result=repr(RESULT)))
     monkeypatch.setattr(omnisafe, "DRIVER", script)
